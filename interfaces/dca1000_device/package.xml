@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>dca1000_device</name>
+  <version>0.1.0</version>
+  <description>Raw TI DCA1000EVM radar messages (RadarCubeMsg, MimoMsg), wire-compatible with the ColoRadar dataset and the ARPG dca1000_device driver.</description>
+  <maintainer email="maintainers@radar-diffusion-ros.dev">radar_diffusion_ros maintainers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>std_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>

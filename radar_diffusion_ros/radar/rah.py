@@ -1,0 +1,290 @@
+"""Range-azimuth heatmap (RAH) from a complex ADC cube, on the shared polar grid.
+
+The chain follows the paper's reference code (Blackman window, 128-point range FFT, 128-point
+Doppler FFT with TDM-MIMO velocity compensation, beamforming over the virtual array, first and
+last 5 % of range bins zeroed, power summed over elevation and Doppler, divided by its 30th
+percentile, ``10 log10(P + 1)``, min-max scaled) with these changes:
+
+* Antenna coupling is subtracted after the range FFT (ColoRadar's ``coupling_calib.txt``).
+* Beamforming uses the per-range-bin spatial covariance ``R_k = sum_d y_kd y_kd^H`` of the
+  Doppler-compensated virtual-array snapshots. The Bartlett power ``a(theta)^H R_k a(theta)`` is
+  exactly the power of the angle FFT summed over Doppler bins, at about a tenth of the cost.
+* ``angle_fft_size = 0`` (default) evaluates the beam directly at the grid's uniform azimuth
+  centres (the limit of infinite zero padding). A positive size samples it at the zero-padded
+  FFT's sin(theta) bins and resamples linearly onto the grid, as the reference does (32): that
+  quantises off-boresight peaks to several grid columns, so it is not the default.
+* Elevation: ``"sum"`` adds the power of each elevation row of the virtual array incoherently,
+  which equals the reference's power sum over elevation FFT bins (Parseval); ``"boresight"``
+  steers the whole array coherently at zero elevation.
+* Range bins are resampled linearly onto the grid's row centres instead of an image resize.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.fft
+
+from ..grid import PolarGrid
+from .adc import RadarFrameError
+from .config import RadarConfig, RadarConfigError, Waveform
+
+WINDOWS = ("blackman", "hann", "hamming", "none")
+ELEVATION_MODES = ("sum", "boresight")
+
+
+class RAHParamsError(ValueError):
+    """RAH parameters that cannot be used with this radar configuration or grid."""
+
+
+def range_window(name: str, length: int) -> np.ndarray:
+    """Periodic window (ColoRadar's convention: ``a0 - a1 cos(2 pi n / N) + a2 cos(4 pi n / N)``)."""
+    n = np.arange(length)
+    phase = 2 * np.pi * n / length
+    if name == "blackman":
+        w = 0.42 - 0.5 * np.cos(phase) + 0.08 * np.cos(2 * phase)
+    elif name == "hann":
+        w = 0.5 - 0.5 * np.cos(phase)
+    elif name == "hamming":
+        w = 0.54 - 0.46 * np.cos(phase)
+    elif name == "none":
+        w = np.ones(length)
+    else:
+        raise RAHParamsError(f"window must be one of {WINDOWS}, got {name!r}")
+    return w.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class RAHParams:
+    range_fft_size: int = 128
+    doppler_fft_size: int = 128
+    angle_fft_size: int = 0
+    window: str = "blackman"
+    remove_coupling: bool = True
+    tdm_compensation: bool = True
+    elevation: str = "sum"
+    crop_low_fraction: float = 0.05
+    crop_high_fraction: float = 0.05
+    noise_percentile: float = 30.0
+    log_scale: bool = True
+    minmax_scale: bool = True
+    flip_azimuth: bool = False
+
+    def __post_init__(self) -> None:
+        if self.window not in WINDOWS:
+            raise RAHParamsError(f"window must be one of {WINDOWS}, got {self.window!r}")
+        if self.elevation not in ELEVATION_MODES:
+            raise RAHParamsError(f"elevation must be one of {ELEVATION_MODES}, got {self.elevation!r}")
+        for name in ("range_fft_size", "doppler_fft_size"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or not 1 <= value <= 8192:
+                raise RAHParamsError(f"{name} must be an integer in [1, 8192], got {value!r}")
+        if not isinstance(self.angle_fft_size, (int, np.integer)) or not 0 <= self.angle_fft_size <= 4096:
+            raise RAHParamsError(f"angle_fft_size must be 0 (exact beam) or an FFT size <= 4096, got {self.angle_fft_size!r}")
+        for name in ("crop_low_fraction", "crop_high_fraction"):
+            value = getattr(self, name)
+            if not 0.0 <= value < 0.5:
+                raise RAHParamsError(f"{name} must be in [0, 0.5), got {value!r}")
+        if not 0.0 < self.noise_percentile < 100.0:
+            raise RAHParamsError(f"noise_percentile must be in (0, 100), got {self.noise_percentile!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> RAHParams:
+        return cls(**{k: v for k, v in values.items() if k in cls.__dataclass_fields__})
+
+
+class RAHBuilder:
+    """Turns complex cubes ``[tx, rx, chirp, sample]`` of one waveform into RAHs on ``grid``.
+
+    Construction precomputes the window, coupling signature, TDM phase ramps, steering matrix
+    and resampling weights; calling it on a cube costs two FFTs and a few small matrix products.
+    """
+
+    def __init__(self, config: RadarConfig, grid: PolarGrid | None = None, params: RAHParams | None = None):
+        self.config = config
+        self.grid = grid or PolarGrid()
+        self.params = params or RAHParams()
+        wf = config.waveform
+        p = self.params
+        num_tx, num_rx, num_chirps, num_samples = wf.cube_shape
+        if p.range_fft_size < num_samples:
+            raise RAHParamsError(f"range_fft_size {p.range_fft_size} is smaller than the {num_samples} samples per chirp")
+        if p.tdm_compensation and p.doppler_fft_size < num_chirps:
+            raise RAHParamsError(f"doppler_fft_size {p.doppler_fft_size} is smaller than the {num_chirps} chirps per frame")
+        self.window = range_window(p.window, num_samples)
+
+        # Range bins: FFT bin k is at k * bin_width_m; keep those needed for the grid's rows.
+        self.range_bin_width_m = wf.max_range_m / p.range_fft_size
+        rows_m = self.grid.range_centers_m()
+        num_bins_needed = min(p.range_fft_size, int(np.ceil(rows_m[-1] / self.range_bin_width_m)) + 2)
+        self.num_range_bins_used = num_bins_needed
+        self.range_bin_mask = np.ones(num_bins_needed, dtype=np.float32)
+        crop_low = int(p.range_fft_size * p.crop_low_fraction)
+        crop_high = int(p.range_fft_size * p.crop_high_fraction)
+        self.range_bin_mask[: min(crop_low, num_bins_needed)] = 0.0
+        if crop_high:
+            first_high = p.range_fft_size - crop_high
+            if first_high < num_bins_needed:
+                self.range_bin_mask[first_high:] = 0.0
+        self.range_resample = _linear_resample_matrix(rows_m / self.range_bin_width_m, num_bins_needed)
+
+        self.coupling = None
+        if p.remove_coupling and config.coupling is not None:
+            cp = config.coupling
+            if p.window != cp.window:
+                raise RAHParamsError(
+                    f"the coupling calibration ({cp.source}) was measured with a {cp.window} range window; "
+                    f"window={p.window!r} cannot use it (set remove_coupling false or window '{cp.window}')"
+                )
+            if p.range_fft_size != num_samples:
+                raise RAHParamsError(
+                    f"the coupling calibration applies to a {num_samples}-point range FFT, not range_fft_size "
+                    f"{p.range_fft_size} (set remove_coupling false)"
+                )
+            bins = min(cp.num_range_bins, num_bins_needed)
+            coupling = np.zeros((num_tx, num_rx, 1, num_bins_needed), dtype=np.complex64)
+            coupling[:, :, 0, :bins] = cp.signature[:, :, :bins]
+            self.coupling = coupling
+
+        if p.tdm_compensation:
+            # Signed Doppler bin of every (unshifted) FFT output; the power sum ignores bin order.
+            d = np.fft.fftfreq(p.doppler_fft_size) * p.doppler_fft_size
+            t = np.arange(num_tx)
+            ramp = np.exp(-2j * np.pi * np.outer(t, d) / (num_tx * p.doppler_fft_size)).astype(np.complex64)
+            self.tdm_phase = ramp[:, None, :, None]  # [tx, 1, doppler, 1]
+        else:
+            self.tdm_phase = None
+
+        positions = config.antenna.virtual_positions  # [V, 2] in half wavelengths of F_design
+        self.num_virtual = positions.shape[0]
+        self.spatial_scale = wf.center_frequency_hz / config.antenna.design_frequency_hz
+        if p.elevation == "sum":
+            rows = positions[:, 1]
+            self.covariance_mask = (rows[:, None] == rows[None, :]).astype(np.float32)
+        else:
+            self.covariance_mask = None
+        azimuths = self.grid.azimuth_centers_rad()
+        if p.flip_azimuth:
+            azimuths = -azimuths
+        if p.angle_fft_size == 0:
+            sines = np.sin(azimuths)
+            self.angle_resample = None
+        else:
+            m = np.arange(p.angle_fft_size) - p.angle_fft_size // 2
+            sines = 2.0 * m / (p.angle_fft_size * self.spatial_scale)
+            valid = np.abs(sines) <= 1.0
+            # Resample from the FFT's sin(theta) bins onto the grid's sin(azimuth) values.
+            fractional = np.interp(np.sin(azimuths), sines[valid], np.flatnonzero(valid).astype(np.float64))
+            self.angle_resample = _linear_resample_matrix(fractional, p.angle_fft_size).T.copy()  # [M, J]
+        # steering[v, j] = exp(-j pi (f / F_design) p_az sin(theta_j)): the IF phase grows with
+        # the round-trip delay, and an element further towards +y is closer to a target at +theta.
+        self.steering = np.exp(-1j * np.pi * self.spatial_scale * np.outer(positions[:, 0], sines)).astype(np.complex64)
+
+    # Stages ---------------------------------------------------------------------------------
+    def check_cube(self, cube: np.ndarray) -> None:
+        expected = self.config.waveform.cube_shape
+        if not isinstance(cube, np.ndarray) or cube.shape != expected:
+            shape = getattr(cube, "shape", type(cube).__name__)
+            raise RadarFrameError(f"cube shape {shape} does not match the waveform's {expected}")
+
+    def range_profiles(self, cube: np.ndarray) -> np.ndarray:
+        """Windowed range FFT, coupling removed, cropped: ``[tx, rx, chirp, range bin]``."""
+        self.check_cube(cube)
+        spectrum = scipy.fft.fft(cube * self.window, n=self.params.range_fft_size, axis=-1)
+        spectrum = spectrum[..., : self.num_range_bins_used]
+        if self.coupling is not None:
+            spectrum = spectrum - self.coupling
+        spectrum *= self.range_bin_mask
+        return spectrum.astype(np.complex64, copy=False)
+
+    def snapshots(self, profiles: np.ndarray) -> np.ndarray:
+        """Virtual-array snapshots ``[range bin, virtual element, doppler bin (or chirp)]``.
+
+        With TDM compensation: Doppler FFT (bins in FFT order, not shifted) and the per-tx phase
+        ramp that undoes the tx time offsets; without: the raw chirps (equal power, by Parseval).
+        """
+        if self.tdm_phase is not None:
+            doppler = scipy.fft.fft(profiles, n=self.params.doppler_fft_size, axis=2)
+            doppler *= self.tdm_phase
+        else:
+            doppler = profiles
+        num_tx, num_rx, num_doppler, num_bins = doppler.shape
+        return doppler.reshape(num_tx * num_rx, num_doppler, num_bins).transpose(2, 0, 1)
+
+    def covariance(self, snapshots: np.ndarray) -> np.ndarray:
+        """``C_k[v, w] = sum_d conj(y_kdv) y_kdw`` per range bin, ``[range bin, V, V]``."""
+        cov = np.matmul(snapshots.conj(), snapshots.transpose(0, 2, 1))
+        if self.covariance_mask is not None:
+            cov *= self.covariance_mask
+        return cov
+
+    def beam_power(self, covariance: np.ndarray) -> np.ndarray:
+        """Bartlett power ``a^H R a`` on the grid's azimuths: ``[range bin, azimuth column]``.
+
+        With conj(y) on the left of the covariance, ``a^T R a^*`` is the power of ``a^H y``.
+        """
+        a = self.steering  # [V, M]
+        projected = np.matmul(covariance, a.conj())  # [K, V, M]
+        power = (projected * a).sum(axis=1).real
+        np.maximum(power, 0.0, out=power)
+        if self.angle_resample is not None:
+            power = power @ self.angle_resample
+        return power.astype(np.float32, copy=False)
+
+    def power(self, cube: np.ndarray) -> np.ndarray:
+        """Un-normalised RAH power on the grid ``[range row, azimuth column]``."""
+        snapshots = self.snapshots(self.range_profiles(cube))
+        return self.range_resample @ self.beam_power(self.covariance(snapshots))
+
+    def normalize(self, power: np.ndarray) -> np.ndarray:
+        p = self.params
+        noise = float(np.percentile(power, p.noise_percentile))
+        scaled = power / noise if noise > 0 else power
+        if p.log_scale:
+            scaled = 10.0 * np.log10(scaled + 1.0)
+        if p.minmax_scale:
+            low, high = float(scaled.min()), float(scaled.max())
+            scaled = (scaled - low) / (high - low) if high > low else np.zeros_like(scaled)
+        return scaled.astype(np.float32, copy=False)
+
+    def __call__(self, cube: np.ndarray) -> np.ndarray:
+        return self.normalize(self.power(cube))
+
+    def accepts(self, waveform: Waveform) -> bool:
+        return self.config.waveform.same_frame_layout(waveform)
+
+    def describe(self) -> dict:
+        return {
+            "params": self.params.to_dict(),
+            "grid": self.grid.to_dict(),
+            "range_bin_width_m": self.range_bin_width_m,
+            "num_range_bins_used": self.num_range_bins_used,
+            "coupling_removed": self.coupling is not None,
+            "spatial_scale": self.spatial_scale,
+        }
+
+
+def _linear_resample_matrix(positions: np.ndarray, num_sources: int) -> np.ndarray:
+    """Weights ``W[i, k]`` that linearly interpolate source samples at fractional ``positions``.
+
+    Positions outside ``[0, num_sources - 1]`` get zero weight (no data there).
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    weights = np.zeros((positions.size, num_sources), dtype=np.float32)
+    lower = np.floor(positions).astype(np.int64)
+    frac = positions - lower
+    for i, (k, f) in enumerate(zip(lower, frac)):
+        if 0 <= k < num_sources:
+            weights[i, k] += 1.0 - f
+        if 0 <= k + 1 < num_sources:
+            weights[i, k + 1] += f
+        if k == num_sources - 1 and f == 0.0:
+            weights[i, k] = 1.0
+    return weights
+
+
+__all__ = ["RAHBuilder", "RAHParams", "RAHParamsError", "RadarConfigError", "range_window"]

@@ -1,0 +1,112 @@
+"""Conversions between numpy and ROS 2 messages (rclpy types), shared by every node.
+
+PointCloud2 is laid out exactly as ``sensor_msgs_py.point_cloud2.create_cloud`` builds it for
+x, y, z, intensity float32 fields: height 1, point_step 16, row_step 16 * width, host byte order,
+is_dense True.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import Image, PointCloud2, PointField
+from std_msgs.msg import Header
+
+from ..radar.config import Waveform
+
+XYZI_FIELDS = ("x", "y", "z", "intensity")
+XYZI_DTYPE = np.dtype([(name, np.float32) for name in XYZI_FIELDS])
+
+
+def seconds_to_stamp(seconds: float) -> Time:
+    sec = int(np.floor(seconds))
+    nanosec = int(round((seconds - sec) * 1e9))
+    if nanosec >= 1_000_000_000:
+        sec, nanosec = sec + 1, nanosec - 1_000_000_000
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def xyzi_fields() -> list[PointField]:
+    return [PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, name in enumerate(XYZI_FIELDS)]
+
+
+def points_to_cloud(points: np.ndarray, header: Header) -> PointCloud2:
+    """``(N, 4)`` float32 x, y, z, intensity -> PointCloud2 (create_cloud layout)."""
+    points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 4)
+    msg = PointCloud2()
+    msg.header = header
+    msg.height = 1
+    msg.width = points.shape[0]
+    msg.fields = xyzi_fields()
+    msg.is_bigendian = sys.byteorder != "little"
+    msg.point_step = 16
+    msg.row_step = 16 * points.shape[0]
+    msg.is_dense = True
+    msg.data = points.tobytes()
+    return msg
+
+
+class CloudFormatError(ValueError):
+    pass
+
+
+def cloud_to_points(msg: PointCloud2, fields: tuple[str, ...] = XYZI_FIELDS) -> np.ndarray:
+    """Read float32 fields of any PointCloud2 into ``(N, len(fields))`` (missing intensity -> 0)."""
+    by_name = {f.name: f for f in msg.fields}
+    count = msg.width * msg.height
+    if count == 0:
+        return np.zeros((0, len(fields)), dtype=np.float32)
+    if msg.point_step <= 0 or len(msg.data) < msg.point_step * count:
+        raise CloudFormatError(f"data has {len(msg.data)} bytes, expected {msg.point_step} x {count}")
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8, count=msg.point_step * count).reshape(count, msg.point_step)
+    out = np.zeros((count, len(fields)), dtype=np.float32)
+    order = ">" if msg.is_bigendian else "<"
+    for i, name in enumerate(fields):
+        f = by_name.get(name)
+        if f is None:
+            if name == "intensity":
+                continue
+            raise CloudFormatError(f"cloud has no field '{name}'")
+        if f.datatype != PointField.FLOAT32:
+            raise CloudFormatError(f"field '{name}' is datatype {f.datatype}, expected FLOAT32")
+        out[:, i] = raw[:, f.offset : f.offset + 4].copy().view(f"{order}f4")[:, 0]
+    return out
+
+
+def image_32fc1(image: np.ndarray, header: Header) -> Image:
+    image = np.ascontiguousarray(image, dtype=np.float32)
+    msg = Image()
+    msg.header = header
+    msg.height, msg.width = image.shape
+    msg.encoding = "32FC1"
+    msg.is_bigendian = sys.byteorder != "little"
+    msg.step = 4 * image.shape[1]
+    msg.data = image.tobytes()
+    return msg
+
+
+def radar_cube_msg(samples: np.ndarray, waveform: Waveform, header: Header):
+    """Build a ``dca1000_device/RadarCubeMsg`` from interleaved int16 I/Q and its waveform."""
+    from dca1000_device.msg import RadarCubeMsg
+
+    msg = RadarCubeMsg()
+    msg.header = header
+    msg.num_rx = waveform.num_rx
+    msg.num_tx = waveform.num_tx
+    msg.tx_order = list(waveform.tx_order) if waveform.tx_order else list(range(waveform.num_tx))
+    msg.num_adc_samples_per_chirp = waveform.num_adc_samples_per_chirp
+    msg.num_chirps_per_frame = waveform.num_chirps_per_frame
+    msg.adc_sample_frequency = int(round(waveform.adc_sample_frequency_hz))
+    msg.start_frequency = float(waveform.start_frequency_hz)
+    msg.idle_time = float(waveform.idle_time_s)
+    msg.adc_start_time = float(waveform.adc_start_time_s)
+    msg.ramp_end_time = float(waveform.ramp_end_time_s)
+    msg.frequency_slope = float(waveform.frequency_slope_hz_per_s)
+    msg.samples = np.ascontiguousarray(samples, dtype=np.int16).reshape(-1)
+    return msg
