@@ -14,8 +14,14 @@ import sys
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("radar_diffusion_ros.cli.demo", "run the main job on this machine and print a summary"),
-    "heatmap": ("radar_diffusion_ros.cli.heatmap", "ADC frame (.bin or .npy) -> RAH .npy, PNG and optional OS-CFAR points"),
-    "benchmark-dsp": ("radar_diffusion_ros.cli.benchmark_dsp", "time the RAH front end against the reference numpy chain"),
+    "heatmap": (
+        "radar_diffusion_ros.cli.heatmap",
+        "ADC frame (.bin or .npy) -> RAH .npy, PNG and optional OS-CFAR points",
+    ),
+    "benchmark-dsp": (
+        "radar_diffusion_ros.cli.benchmark_dsp",
+        "time the RAH front end against the reference numpy chain",
+    ),
 }
 
 
