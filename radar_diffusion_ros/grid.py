@@ -102,16 +102,21 @@ class PolarGrid:
         Points sit at pixel centres with z = 0, ordered row-major (range, then azimuth).
         """
         image = np.asarray(image)
-        if image.shape != self.shape:
-            raise GridError(f"image shape {image.shape} does not match the grid {self.shape}")
-        rows, cols = np.nonzero(image > threshold)
+        return self.mask_to_points(image > threshold, image)
+
+    def mask_to_points(self, mask: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Pixels where ``mask`` is true as ``(N, 4)`` x, y, z = 0, ``values`` at those pixels."""
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != self.shape or np.shape(values) != self.shape:
+            raise GridError(f"image shape {mask.shape} / {np.shape(values)} does not match the grid {self.shape}")
+        rows, cols = np.nonzero(mask)
         r = (rows + 0.5) * self.range_resolution_m
         a = self.azimuth_min_rad + (cols + 0.5) * self.azimuth_resolution_rad
         points = np.empty((rows.size, 4), dtype=np.float32)
         points[:, 0] = r * np.cos(a)
         points[:, 1] = r * np.sin(a)
         points[:, 2] = 0.0
-        points[:, 3] = image[rows, cols]
+        points[:, 3] = np.asarray(values)[rows, cols]
         return points
 
     def to_cartesian(

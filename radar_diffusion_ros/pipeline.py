@@ -1,0 +1,171 @@
+"""ROS-free perception pipeline: radar frame -> RAH -> consistency model -> dense points.
+
+Used by the node, offline bag processing, evaluation and benchmarks, so that all of them run the
+same code. Every call returns per-stage timings (decode, rah, inference, points) in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .grid import PolarGrid
+from .radar.adc import RadarFrameError, frame_from_message, samples_to_cube
+from .radar.cfar import OSCFARDetector
+from .radar.config import RadarConfig, Waveform
+from .radar.rah import RAHBuilder, RAHParams
+
+STAGES = ("decode", "rah", "inference", "points")
+
+
+class PipelineSettingsError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class PipelineSettings:
+    """Run-time settings (the node's dynamic parameters)."""
+
+    threshold: float = 64 / 255
+    num_steps: int = 1
+    num_samples: int = 1
+    max_range_m: float = math.inf
+    history_frames: int = 1  # predictions averaged over the last N frames (the paper's real-world setting uses 11)
+
+    def validate(self, grid: PolarGrid) -> None:
+        if not 0.0 <= self.threshold < 1.0:
+            raise PipelineSettingsError(f"threshold must be in [0, 1), got {self.threshold}")
+        if not 1 <= self.num_steps <= 40:
+            raise PipelineSettingsError(f"num_steps must be in [1, 40], got {self.num_steps}")
+        if not 1 <= self.num_samples <= 16:
+            raise PipelineSettingsError(f"num_samples must be in [1, 16], got {self.num_samples}")
+        if not 0.0 < self.max_range_m:
+            raise PipelineSettingsError(f"max_range_m must be positive, got {self.max_range_m}")
+        if not 1 <= self.history_frames <= 30:
+            raise PipelineSettingsError(f"history_frames must be in [1, 30], got {self.history_frames}")
+
+
+@dataclass
+class PipelineOutput:
+    points: np.ndarray  # (N, 4) float32 x, y, z, intensity (confidence) in the radar frame
+    rah: np.ndarray
+    bev: np.ndarray  # probability image the points were taken from
+    stamp_s: float
+    frame_id: str
+    timings_s: dict[str, float] = field(default_factory=dict)
+    cube: np.ndarray | None = None  # the decoded frame, e.g. for the OS-CFAR baseline
+
+
+class RadarPipeline:
+    """One radar stream: frames of one waveform through RAH and the model.
+
+    ``runner`` is a :class:`radar_diffusion_ros.model.runner.ConsistencyRunner` (or anything with
+    its ``metadata`` and ``predict``). The grid and RAH parameters come from the model's metadata,
+    so the RAH is built exactly as for the training data.
+    """
+
+    def __init__(self, runner, config: RadarConfig, settings: PipelineSettings | None = None):
+        self.runner = runner
+        meta = runner.metadata
+        self.grid: PolarGrid = meta.grid
+        rah_params = RAHParams.from_dict(getattr(meta, "rah_params", {}) or {})
+        if config.coupling is None and rah_params.remove_coupling:
+            rah_params = replace(rah_params, remove_coupling=False)
+        self.config = config
+        self.builder = RAHBuilder(config, self.grid, rah_params)
+        self.cfar = OSCFARDetector(self.builder)
+        self.model_history = int(getattr(meta, "history_frames", 1))
+        self._rah_history: deque[np.ndarray] = deque(maxlen=self.model_history)
+        self._bev_history: deque[np.ndarray] = deque(maxlen=30)
+        self.settings = settings or PipelineSettings(threshold=float(getattr(meta, "threshold", 64 / 255)))
+        self.settings.validate(self.grid)
+
+    @property
+    def waveform(self) -> Waveform:
+        return self.config.waveform
+
+    def update_settings(self, settings: PipelineSettings) -> None:
+        settings.validate(self.grid)
+        self.settings = settings
+
+    def reset(self) -> None:
+        """Forget RAH and prediction histories (after a gap in the stream, a loop of a bag, ...)."""
+        self._rah_history.clear()
+        self._bev_history.clear()
+
+    def check_waveform(self, waveform: Waveform) -> None:
+        if not self.builder.accepts(waveform):
+            expected = self.waveform
+            raise RadarFrameError(
+                f"waveform {waveform.cube_shape} (tx, rx, chirps, samples), fs {waveform.adc_sample_frequency_hz:g} Hz, "
+                f"slope {waveform.frequency_slope_hz_per_s:g} Hz/s does not match the configured {expected.cube_shape}, "
+                f"fs {expected.adc_sample_frequency_hz:g} Hz, slope {expected.frequency_slope_hz_per_s:g} Hz/s ({expected.source})"
+            )
+
+    def decode_message(self, msg) -> tuple[np.ndarray, float, str]:
+        """RadarCubeMsg -> (cube, stamp_s, frame_id); raises RadarFrameError for bad frames."""
+        frame = frame_from_message(msg, antenna=self.config.antenna)
+        self.check_waveform(frame.waveform)
+        return frame.cube, frame.stamp_s, frame.frame_id
+
+    def process_message(self, msg) -> PipelineOutput:
+        start = time.perf_counter()
+        cube, stamp_s, frame_id = self.decode_message(msg)
+        decode_s = time.perf_counter() - start
+        output = self.process_cube(cube, stamp_s, frame_id)
+        output.timings_s["decode"] = decode_s
+        return output
+
+    def process_samples(self, samples, stamp_s: float = 0.0, frame_id: str = "") -> PipelineOutput:
+        start = time.perf_counter()
+        cube = samples_to_cube(samples, self.waveform, self.config.antenna)
+        decode_s = time.perf_counter() - start
+        output = self.process_cube(cube, stamp_s, frame_id)
+        output.timings_s["decode"] = decode_s
+        return output
+
+    def model_input(self, rah: np.ndarray) -> np.ndarray:
+        """``[history, H, W]``: the newest RAH last; the first frames repeat the oldest available."""
+        self._rah_history.append(rah)
+        frames = list(self._rah_history)
+        while len(frames) < self.model_history:
+            frames.insert(0, frames[0])
+        return np.stack(frames)
+
+    def process_cube(self, cube: np.ndarray, stamp_s: float = 0.0, frame_id: str = "") -> PipelineOutput:
+        settings = self.settings
+        timings = {}
+        t0 = time.perf_counter()
+        rah = self.builder(cube)
+        t1 = time.perf_counter()
+        prediction = self.runner.predict(
+            self.model_input(rah), num_steps=settings.num_steps, num_samples=settings.num_samples
+        )
+        t2 = time.perf_counter()
+        points, bev = self.points_from_prediction(prediction)
+        t3 = time.perf_counter()
+        timings.update(rah=t1 - t0, inference=t2 - t1, points=t3 - t2)
+        return PipelineOutput(
+            points=points, rah=rah, bev=bev, stamp_s=stamp_s, frame_id=frame_id, timings_s=timings, cube=cube
+        )
+
+    def cfar_points(self, cube: np.ndarray) -> np.ndarray:
+        """The OS-CFAR baseline cloud of a frame (tens of ms: run it after publishing the dense cloud)."""
+        return self.cfar.detect(cube)
+
+    def points_from_prediction(self, prediction) -> tuple[np.ndarray, np.ndarray]:
+        settings = self.settings
+        probability = np.asarray(prediction.probability, dtype=np.float32)
+        confidence = probability if settings.num_samples == 1 else np.asarray(prediction.agreement, dtype=np.float32)
+        self._bev_history.append(np.stack([probability, confidence]))
+        recent = list(self._bev_history)[-settings.history_frames :]
+        averaged = np.mean(recent, axis=0) if len(recent) > 1 else recent[0]
+        probability, confidence = averaged[0], averaged[1]
+        mask = probability > settings.threshold
+        if math.isfinite(settings.max_range_m) and settings.max_range_m < self.grid.max_range_m:
+            mask[self.grid.range_centers_m() > settings.max_range_m] = False
+        return self.grid.mask_to_points(mask, confidence), probability
