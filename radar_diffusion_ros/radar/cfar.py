@@ -73,13 +73,6 @@ class OSCFARDetector:
         self.builder = builder
         self.params = params or OSCFARParams()
         p = self.params
-        n = 2 * p.rd_training_cells + 1
-        footprint = np.ones((n, n), dtype=bool)
-        g0 = p.rd_training_cells - p.rd_guard_cells
-        g1 = p.rd_training_cells + p.rd_guard_cells + 1
-        footprint[g0:g1, g0:g1] = False
-        self.rd_footprint = footprint
-
         scale = builder.spatial_scale
         m = np.arange(p.angle_fft_size) - p.angle_fft_size // 2
         sines = 2.0 * m / (p.angle_fft_size * scale)
@@ -97,13 +90,10 @@ class OSCFARDetector:
         """``[doppler, range bin]`` power summed over virtual channels (Doppler axis in FFT order)."""
         return (np.abs(snapshots) ** 2).sum(axis=1).T
 
-    def detect_range_doppler(self, rd_power: np.ndarray) -> np.ndarray:
-        p = self.params
-        # Doppler wraps around; range does not.
-        padded = np.pad(rd_power, ((p.rd_training_cells, p.rd_training_cells), (0, 0)), mode="wrap")
-        noise = ndimage.percentile_filter(padded, 100.0 * p.rd_quantile, footprint=self.rd_footprint, mode="nearest")
-        noise = noise[p.rd_training_cells : p.rd_training_cells + rd_power.shape[0]]
-        return rd_power > noise * p.rd_threshold_scale
+    def detect_range_doppler(self, rd_power: np.ndarray, params: OSCFARParams | None = None) -> np.ndarray:
+        """Boolean ``[doppler, range bin]`` map of the 2-D OS-CFAR."""
+        params = params or self.params
+        return rd_power > self._rd_noise(rd_power, params) * params.rd_threshold_scale
 
     def azimuth_spectra(self, snapshots: np.ndarray, range_bins: np.ndarray, doppler_bins: np.ndarray) -> np.ndarray:
         """Magnitude of the elevation-row-summed angle spectrum of each detected cell, ``[N, M]``."""
@@ -113,9 +103,9 @@ class OSCFARDetector:
             spectra += cells[:, mask] @ self.steering[mask].conj()
         return np.abs(spectra)
 
-    def detect_azimuth(self, magnitudes: np.ndarray) -> np.ndarray:
+    def detect_azimuth(self, magnitudes: np.ndarray, params: OSCFARParams | None = None) -> np.ndarray:
         """1-D OS-CFAR along each row (zero-padded edges as in the reference)."""
-        p = self.params
+        p = params or self.params
         half = p.az_training_cells // 2
         n, m = magnitudes.shape
         pad = half + p.az_guard_cells
@@ -133,22 +123,55 @@ class OSCFARDetector:
 
     def detect(self, cube: np.ndarray) -> np.ndarray:
         """OS-CFAR points ``(N, 4)`` float32: x, y, z (= 0) in metres and SNR in dB."""
+        return self.detect_many(cube, [self.params])[0]
+
+    def detect_many(self, cube: np.ndarray, candidates: list[OSCFARParams]) -> list[np.ndarray]:
+        """Points for several parameter sets at the cost of one front end (for tuning).
+
+        The range-Doppler noise estimate (the expensive rank filter) is shared by all candidates
+        with the same training window, guard and quantile.
+        """
         b = self.builder
         snapshots = b.snapshots(b.range_profiles(cube))  # [K, V, D]
         rd = self.range_doppler_power(snapshots)
-        hits = self.detect_range_doppler(rd)
+        noise_cache: dict[tuple, np.ndarray] = {}
+        results = []
+        for params in candidates:
+            if params.angle_fft_size != self.params.angle_fft_size:
+                raise CFARParamsError("candidates must share the detector's angle_fft_size")
+            key = (params.rd_training_cells, params.rd_guard_cells, params.rd_quantile)
+            if key not in noise_cache:
+                noise_cache[key] = self._rd_noise(rd, params)
+            results.append(self._points(snapshots, rd, rd > noise_cache[key] * params.rd_threshold_scale, params))
+        return results
+
+    def _rd_noise(self, rd_power: np.ndarray, params: OSCFARParams) -> np.ndarray:
+        n = 2 * params.rd_training_cells + 1
+        footprint = np.ones((n, n), dtype=bool)
+        g0 = params.rd_training_cells - params.rd_guard_cells
+        g1 = params.rd_training_cells + params.rd_guard_cells + 1
+        footprint[g0:g1, g0:g1] = False
+        # Doppler wraps around; range does not.
+        pad = params.rd_training_cells
+        padded = np.pad(rd_power, ((pad, pad), (0, 0)), mode="wrap")
+        noise = ndimage.percentile_filter(padded, 100.0 * params.rd_quantile, footprint=footprint, mode="nearest")
+        return noise[pad : pad + rd_power.shape[0]]
+
+    def _points(self, snapshots: np.ndarray, rd: np.ndarray, hits: np.ndarray, params: OSCFARParams) -> np.ndarray:
+        b = self.builder
+        hits = hits.copy()
         hits[:, b.range_bin_mask == 0] = False
         doppler_bins, range_bins = np.nonzero(hits)
         ranges = range_bins * b.range_bin_width_m
         inside = ranges < b.grid.max_range_m
         doppler_bins, range_bins, ranges = doppler_bins[inside], range_bins[inside], ranges[inside]
-        if range_bins.size > self.params.max_detections:
-            strongest = np.argsort(rd[doppler_bins, range_bins])[::-1][: self.params.max_detections]
+        if range_bins.size > params.max_detections:
+            strongest = np.argsort(rd[doppler_bins, range_bins])[::-1][: params.max_detections]
             doppler_bins, range_bins, ranges = doppler_bins[strongest], range_bins[strongest], ranges[strongest]
         if range_bins.size == 0:
             return np.zeros((0, 4), dtype=np.float32)
         magnitudes = self.azimuth_spectra(snapshots, range_bins, doppler_bins)
-        az_hits = self.detect_azimuth(magnitudes)
+        az_hits = self.detect_azimuth(magnitudes, params)
         cell, angle_bin = np.nonzero(az_hits)
         sines = self.angle_sines[angle_bin]
         if b.params.flip_azimuth:

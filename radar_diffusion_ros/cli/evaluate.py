@@ -1,0 +1,146 @@
+"""``radar-diffusion evaluate``: the paper's Table I and Chamfer CDFs on a prepared dataset or a bag.
+
+Methods: OS-CFAR (parameters tuned for the best F-score on the training split, or given), the EDM
+teacher (Heun, N steps) and the one-step consistency model. Writes table.md / table.csv (paper
+Table I layout, next to the paper's numbers), frames.csv (per frame), chamfer_cdf.png, summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+from . import CliError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--dataset", type=Path, help="prepared dataset directory (radar-diffusion prepare)")
+    source.add_argument("--bag", type=Path, help="a ColoRadar-style bag with radar and LiDAR (prepared on the fly)")
+    parser.add_argument("--split", default="test", help="split to evaluate (default test)")
+    parser.add_argument("--model", type=Path, help="consistency model (default: packaged default_cd.onnx)")
+    parser.add_argument(
+        "--teacher", type=Path, help="EDM teacher model (default: packaged default_edm.onnx when present)"
+    )
+    parser.add_argument("--teacher-steps", type=int, default=18, help="Heun steps of the teacher (default 18)")
+    parser.add_argument("--no-teacher", action="store_true")
+    parser.add_argument("--no-cfar", action="store_true")
+    parser.add_argument("--cfar-params", type=Path, help="JSON of OSCFARParams to use instead of tuning")
+    parser.add_argument("--tune-frames", type=int, default=300, help="training frames (with ADC) used to tune OS-CFAR")
+    parser.add_argument("--max-frames-per-scene", type=int, help="evaluate at most this many frames per scene")
+    parser.add_argument("--stride", type=int, default=1, help="use every N-th frame")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("out/evaluation"))
+    parser.add_argument("--quiet", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .. import resources
+    from ..data.dataset import DatasetError, DatasetSplit
+    from ..eval.evaluate import (
+        CFARMethod,
+        ModelMethod,
+        cfar_candidates,
+        evaluate,
+        select_frames,
+        tune_cfar,
+        write_report,
+    )
+    from ..model.runner import ConsistencyRunner, EDMRunner, ModelError
+    from ..radar.cfar import OSCFARDetector, OSCFARParams
+    from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
+    from ..radar.rah import RAHBuilder, RAHParams
+
+    dataset = args.dataset
+    if args.bag:
+        dataset = Path(tempfile.mkdtemp(prefix="radar_diffusion_eval_"))
+        from ..data import prepare as prepare_module
+
+        try:
+            prepare_module.prepare_bag(args.bag, dataset, store_adc="all", split=args.split)
+        except (OSError, ValueError) as exc:
+            raise CliError(f"{args.bag}: {exc}") from None
+    try:
+        split = DatasetSplit(dataset, args.split)
+    except DatasetError as exc:
+        raise CliError(str(exc)) from None
+    grid = split.meta.grid
+
+    methods = []
+    extra: dict = {"dataset": str(dataset), "split": args.split}
+    try:
+        model = ConsistencyRunner(args.model or resources.DEFAULT_MODEL, threads=args.threads)
+    except ModelError as exc:
+        raise CliError(f"model: {exc}") from None
+    if not model.metadata.grid.matches(grid):
+        raise CliError(f"model grid {model.metadata.grid} does not match the dataset grid {grid}")
+    extra["model"] = model.describe()
+
+    if not args.no_cfar:
+        if not split.meta.waveform:
+            raise CliError(
+                f"{dataset}: dataset.json has no waveform, so its stored ADC cannot be decoded (or use --no-cfar)"
+            )
+        try:
+            waveform = Waveform(**{**split.meta.waveform, "tx_order": tuple(split.meta.waveform.get("tx_order", ()))})
+            config = RadarConfig(
+                waveform,
+                AntennaLayout.coloradar_default(),
+                CouplingCalibration.coloradar_default() if waveform.num_chirps_per_frame == 128 else None,
+            )
+            builder = RAHBuilder(config, grid, RAHParams.from_dict(split.meta.rah_params))
+        except (RadarConfigError, TypeError) as exc:
+            raise CliError(f"{dataset}: cannot rebuild the radar front end ({exc})") from None
+        if args.cfar_params:
+            params = OSCFARParams(**json.loads(args.cfar_params.read_text()))
+            extra["cfar"] = {"params": params.to_dict(), "tuning": f"given ({args.cfar_params})"}
+        else:
+            try:
+                train = DatasetSplit(dataset, "train")
+            except DatasetError as exc:
+                raise CliError(f"OS-CFAR tuning needs the training split: {exc} (or pass --cfar-params)") from None
+            frames = train.frames_with_adc()
+            if frames.size == 0:
+                raise CliError(f"{dataset}/train keeps no ADC frames to tune OS-CFAR on (or pass --cfar-params)")
+            frames = frames[np.linspace(0, frames.size - 1, min(args.tune_frames, frames.size)).round().astype(int)]
+            detector = OSCFARDetector(builder)
+            params, rows = tune_cfar(
+                train, detector, cfar_candidates(detector.params), list(frames), progress=not args.quiet
+            )
+            extra["cfar"] = {
+                "params": params.to_dict(),
+                "tuning": {"frames": int(frames.size), "split": "train", "candidates": rows},
+            }
+            print(
+                f"OS-CFAR tuned on {frames.size} training frames: rd_threshold_scale={params.rd_threshold_scale}, az_threshold_scale={params.az_threshold_scale}"
+            )
+        methods.append(CFARMethod(OSCFARDetector(builder, params)))
+
+    teacher_path = args.teacher or (
+        resources.DEFAULT_TEACHER_MODEL if resources.DEFAULT_TEACHER_MODEL.is_file() else None
+    )
+    if teacher_path and not args.no_teacher:
+        try:
+            teacher = EDMRunner(teacher_path, threads=args.threads)
+        except ModelError as exc:
+            raise CliError(f"teacher: {exc}") from None
+        methods.append(ModelMethod(teacher, f"EDM (Heun {args.teacher_steps})", num_steps=args.teacher_steps))
+        extra["teacher"] = teacher.describe()
+    methods.append(ModelMethod(model, "CD (1 step)", num_steps=1))
+
+    frames = select_frames(split, methods, args.max_frames_per_scene, args.stride)
+    if not frames:
+        raise CliError(
+            f"{dataset}/{args.split}: no frames to evaluate"
+            + (" (none keeps its ADC; use --no-cfar)" if not args.no_cfar else "")
+        )
+    result = evaluate(split, methods, frames, progress=not args.quiet)
+    title = f"Evaluation on {dataset} ({args.split} split), CD / HD in metres, F-score at 0.1 m"
+    paths = write_report(result, args.out, title, extra)
+    print(paths["markdown"].read_text())
+    print(f"written: {', '.join(str(p) for p in paths.values())}")
+    return 0

@@ -1,0 +1,417 @@
+"""Paper-style evaluation: per-scene Chamfer / Hausdorff / F-score of OS-CFAR, EDM and CD.
+
+Ground truth of a frame is its LiDAR BEV target (floor and ceiling removed, on the polar grid)
+as points at the occupied pixel centres, the same representation the model predicts, as in the
+paper's evaluation of BEV images. Predictions: the model's BEV probability above its threshold,
+as pixel centres; OS-CFAR's detections as they are (metres).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..data.dataset import DatasetSplit
+from ..grid import PolarGrid
+from .metrics import FrameMetrics, MetricsSummary, frame_metrics, summarize
+
+# Table I of the paper (ColoRadar): scene -> method -> (CD, HD, F-score).
+PAPER_TABLE_I: dict[str, dict[str, tuple[float, float, float]]] = {
+    "Arpg Lab": {
+        "OS-CFAR": (2.732, 10.488, 0.150),
+        "RadarHD": (1.728, 6.116, 0.273),
+        "RPDNet": (1.555, 5.216, 0.158),
+        "EDM": (0.964, 4.318, 0.355),
+        "CD": (0.982, 4.342, 0.344),
+    },
+    "Ec Hallways": {
+        "OS-CFAR": (2.836, 10.372, 0.128),
+        "RadarHD": (1.686, 6.387, 0.284),
+        "RPDNet": (1.483, 5.384, 0.161),
+        "EDM": (1.040, 4.750, 0.352),
+        "CD": (1.058, 4.802, 0.341),
+    },
+    "Aspen": {
+        "OS-CFAR": (2.121, 10.024, 0.160),
+        "RadarHD": (0.912, 4.691, 0.511),
+        "RPDNet": (1.341, 4.421, 0.154),
+        "EDM": (0.505, 3.365, 0.555),
+        "CD": (0.521, 3.449, 0.547),
+    },
+    "Longboard": {
+        "OS-CFAR": (5.307, 12.115, 0.051),
+        "RadarHD": (5.395, 11.298, 0.149),
+        "RPDNet": (4.494, 8.967, 0.053),
+        "EDM": (5.469, 9.977, 0.135),
+        "CD": (5.337, 9.954, 0.133),
+    },
+    "Outdoors": {
+        "OS-CFAR": (3.024, 10.024, 0.097),
+        "RadarHD": (3.096, 10.090, 0.245),
+        "RPDNet": (2.828, 8.223, 0.104),
+        "EDM": (2.371, 7.158, 0.266),
+        "CD": (2.412, 7.209, 0.260),
+    },
+    "Edgar": {
+        "OS-CFAR": (4.129, 12.417, 0.099),
+        "RadarHD": (0.604, 3.070, 0.535),
+        "RPDNet": (1.502, 4.071, 0.142),
+        "EDM": (0.442, 2.400, 0.544),
+        "CD": (0.454, 2.487, 0.542),
+    },
+}
+
+# Scene names of the simulator and of ColoRadar runs -> the paper's column they correspond to.
+SCENE_TO_PAPER = {
+    "arpg_lab": "Arpg Lab",
+    "lab": "Arpg Lab",
+    "ec_hallways": "Ec Hallways",
+    "hallway": "Ec Hallways",
+    "aspen": "Aspen",
+    "room": "Aspen",
+    "longboard": "Longboard",
+    "outdoors": "Outdoors",
+    "outdoor": "Outdoors",
+    "edgar_army": "Edgar",
+    "edgar_classroom": "Edgar",
+    "mine": "Edgar",
+    "tunnel": "Edgar",
+}
+
+
+def paper_column(scene: str) -> str | None:
+    key = scene.lower()
+    if key in SCENE_TO_PAPER:
+        return SCENE_TO_PAPER[key]
+    for name, column in SCENE_TO_PAPER.items():
+        if name in key:
+            return column
+    return None
+
+
+def ground_truth_points(bev: np.ndarray, grid: PolarGrid) -> np.ndarray:
+    return grid.image_to_points(np.asarray(bev, dtype=np.float32), 0.5)[:, :2]
+
+
+class CFARMethod:
+    """OS-CFAR on the stored raw ADC of each frame."""
+
+    def __init__(self, detector, name: str = "OS-CFAR"):
+        self.detector = detector
+        self.name = name
+
+    def needs_adc(self) -> bool:
+        return True
+
+    def points(self, split: DatasetSplit, index: int) -> np.ndarray:
+        from ..radar.adc import samples_to_cube
+
+        samples = split.adc(index)
+        if samples is None:
+            raise ValueError(f"frame {index} of {split.root}/{split.split} has no stored ADC")
+        cube = samples_to_cube(samples, self.detector.builder.config.waveform)
+        return self.detector.detect(cube)[:, :2]
+
+
+class ModelMethod:
+    """An ONNX model through the runner: the consistency model (1..N steps) or the EDM teacher (Heun N)."""
+
+    def __init__(self, runner, name: str, num_steps: int = 1, threshold: float | None = None):
+        self.runner = runner
+        self.name = name
+        self.num_steps = num_steps
+        self.threshold = float(runner.metadata.threshold if threshold is None else threshold)
+
+    def needs_adc(self) -> bool:
+        return False
+
+    def probability(self, split: DatasetSplit, index: int) -> np.ndarray:
+        rah = split.rah_history(index, int(self.runner.metadata.history_frames))
+        return self.runner.predict(rah, num_steps=self.num_steps).probability
+
+    def points(self, split: DatasetSplit, index: int) -> np.ndarray:
+        probability = self.probability(split, index)
+        return split.meta.grid.image_to_points(probability, self.threshold)[:, :2]
+
+
+@dataclass
+class EvaluationResult:
+    methods: list[str]
+    scenes: list[str]
+    frames: dict[str, dict[str, list[FrameMetrics]]] = field(default_factory=dict)  # method -> scene -> frames
+    frame_indices: dict[str, list[int]] = field(default_factory=dict)  # scene -> dataset rows
+
+    def summary(self, method: str, scene: str | None = None) -> MetricsSummary:
+        if scene is None:
+            return summarize([m for per_scene in self.frames[method].values() for m in per_scene])
+        return summarize(self.frames[method].get(scene, []))
+
+
+def select_frames(
+    split: DatasetSplit, methods, max_frames_per_scene: int | None = None, stride: int = 1
+) -> dict[str, list[int]]:
+    """Rows to evaluate, per scene; only frames with ADC when a method needs it."""
+    rows = np.arange(len(split))
+    if any(m.needs_adc() for m in methods):
+        rows = split.frames_with_adc()
+    rows = rows[::stride]
+    scenes = split.scenes()
+    selected: dict[str, list[int]] = defaultdict(list)
+    for row in rows:
+        selected[str(scenes[row])].append(int(row))
+    if max_frames_per_scene:
+        for scene, indices in selected.items():
+            if len(indices) > max_frames_per_scene:
+                keep = np.linspace(0, len(indices) - 1, max_frames_per_scene).round().astype(int)
+                selected[scene] = [indices[i] for i in keep]
+    return dict(sorted(selected.items()))
+
+
+def evaluate(split: DatasetSplit, methods, frames: dict[str, list[int]], progress: bool = True) -> EvaluationResult:
+    from tqdm import tqdm
+
+    grid = split.meta.grid
+    result = EvaluationResult(methods=[m.name for m in methods], scenes=list(frames), frame_indices=frames)
+    for method in methods:
+        result.frames[method.name] = {scene: [] for scene in frames}
+    total = sum(len(v) for v in frames.values())
+    bar = tqdm(total=total * len(methods), desc="evaluate", unit="frame", disable=not progress)
+    for scene, indices in frames.items():
+        for index in indices:
+            truth = ground_truth_points(split.bev[index], grid)
+            for method in methods:
+                result.frames[method.name][scene].append(frame_metrics(method.points(split, index), truth))
+                bar.update(1)
+    bar.close()
+    return result
+
+
+def tune_cfar(split: DatasetSplit, detector, candidates, frames: list[int], progress: bool = True):
+    """Grid search of OS-CFAR parameters for the best mean F-score on ``frames`` (training split).
+
+    Returns ``(best_params, rows)``; rows hold each candidate's mean F, CD and HD.
+    """
+    from tqdm import tqdm
+
+    from ..radar.adc import samples_to_cube
+
+    grid = split.meta.grid
+    per_candidate: list[list[FrameMetrics]] = [[] for _ in candidates]
+    for index in tqdm(frames, desc="tune OS-CFAR", unit="frame", disable=not progress):
+        samples = split.adc(index)
+        if samples is None:
+            continue
+        cube = samples_to_cube(samples, detector.builder.config.waveform)
+        truth = ground_truth_points(split.bev[index], grid)
+        for k, points in enumerate(detector.detect_many(cube, candidates)):
+            per_candidate[k].append(frame_metrics(points[:, :2], truth))
+    rows = []
+    for params, metrics in zip(candidates, per_candidate):
+        s = summarize(metrics)
+        rows.append(
+            {
+                "params": params.to_dict(),
+                "f_score": s.f_score,
+                "chamfer_m": s.chamfer_m,
+                "hausdorff_m": s.hausdorff_m,
+                "frames": s.num_frames,
+                "empty_prediction": s.empty_prediction,
+            }
+        )
+    best = max(range(len(rows)), key=lambda k: -math.inf if math.isnan(rows[k]["f_score"]) else rows[k]["f_score"])
+    return candidates[best], rows
+
+
+def cfar_candidates(base, rd_scales=(2.0, 4.0, 8.0, 16.0, 32.0), az_scales=(1.5, 2.0, 3.0, 4.5, 6.0)):
+    return [replace(base, rd_threshold_scale=r, az_threshold_scale=a) for r in rd_scales for a in az_scales]
+
+
+def _fmt(value: float, digits: int = 3) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def table_markdown(result: EvaluationResult, title: str = "") -> str:
+    """The paper's Table I layout: methods as rows, CD / HD / F-score per scene, plus 'all'."""
+    scenes = result.scenes + ["all"]
+    header = "| Method | " + " | ".join(f"{s} CD ↓ | {s} HD ↓ | {s} F ↑" for s in scenes) + " |"
+    lines = (
+        [title, "", header, "| --- |" + " ---: |" * (3 * len(scenes))]
+        if title
+        else [header, "| --- |" + " ---: |" * (3 * len(scenes))]
+    )
+    for method in result.methods:
+        cells = []
+        for scene in scenes:
+            s = result.summary(method, None if scene == "all" else scene)
+            cells += [_fmt(s.chamfer_m), _fmt(s.hausdorff_m), _fmt(s.f_score)]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines.append("")
+    counts = ", ".join(f"{scene}: {len(result.frame_indices[scene])}" for scene in result.scenes)
+    lines.append(f"Frames per scene: {counts}.")
+    empties = []
+    for method in result.methods:
+        s = result.summary(method)
+        if s.empty_prediction or s.empty_ground_truth:
+            empties.append(
+                f"{method}: {s.empty_prediction} empty predictions, {s.empty_ground_truth} empty ground truths"
+            )
+    if empties:
+        lines.append(
+            "Frames with an empty cloud have no defined CD/HD and are left out of those means (F-score 0 is kept): "
+            + "; ".join(empties)
+            + "."
+        )
+    return "\n".join(lines)
+
+
+def paper_table_markdown(scenes: list[str]) -> str:
+    """The paper's published numbers for the columns matching ``scenes``."""
+    columns = []
+    for scene in scenes:
+        column = paper_column(scene)
+        if column and column not in columns:
+            columns.append(column)
+    if not columns:
+        columns = list(PAPER_TABLE_I)
+    header = "| Method (paper, ColoRadar) | " + " | ".join(f"{c} CD | {c} HD | {c} F" for c in columns) + " |"
+    lines = [header, "| --- |" + " ---: |" * (3 * len(columns))]
+    for method in ("OS-CFAR", "RadarHD", "RPDNet", "EDM", "CD"):
+        cells = []
+        for column in columns:
+            cells += [f"{v:.3f}" for v in PAPER_TABLE_I[column][method]]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    mapping = ", ".join(f"{s} ↔ {paper_column(s)}" for s in scenes if paper_column(s))
+    if mapping:
+        lines += ["", f"Scene correspondence: {mapping}."]
+    return "\n".join(lines)
+
+
+def write_csv(result: EvaluationResult, path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(
+            [
+                "method",
+                "scene",
+                "frames",
+                "chamfer_m",
+                "hausdorff_m",
+                "f_score",
+                "empty_prediction",
+                "empty_ground_truth",
+                "mean_predicted_points",
+            ]
+        )
+        for method in result.methods:
+            for scene in result.scenes + ["all"]:
+                s = result.summary(method, None if scene == "all" else scene)
+                writer.writerow(
+                    [
+                        method,
+                        scene,
+                        s.num_frames,
+                        s.chamfer_m,
+                        s.hausdorff_m,
+                        s.f_score,
+                        s.empty_prediction,
+                        s.empty_ground_truth,
+                        s.mean_predicted_points,
+                    ]
+                )
+
+
+def write_frames_csv(result: EvaluationResult, path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(
+            [
+                "method",
+                "scene",
+                "row",
+                "chamfer_m",
+                "hausdorff_m",
+                "f_score",
+                "precision",
+                "recall",
+                "num_predicted",
+                "num_ground_truth",
+            ]
+        )
+        for method in result.methods:
+            for scene, metrics in result.frames[method].items():
+                for row, m in zip(result.frame_indices[scene], metrics):
+                    writer.writerow(
+                        [
+                            method,
+                            scene,
+                            row,
+                            m.chamfer_m,
+                            m.hausdorff_m,
+                            m.f_score,
+                            m.precision,
+                            m.recall,
+                            m.num_predicted,
+                            m.num_ground_truth,
+                        ]
+                    )
+
+
+def save_cdf_figure(result: EvaluationResult, path: Path) -> Path:
+    """CDF of per-frame Chamfer distances, one panel per scene, one curve per method (paper Fig. 5)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = result.scenes
+    cols = min(3, len(scenes))
+    rows = math.ceil(len(scenes) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False)
+    for ax, scene in zip(axes.flat, scenes):
+        for method in result.methods:
+            values = np.sort([m.chamfer_m for m in result.frames[method][scene] if math.isfinite(m.chamfer_m)])
+            if values.size:
+                ax.plot(values, np.arange(1, values.size + 1) / values.size, label=method)
+        ax.set_title(scene)
+        ax.set_xlabel("Chamfer distance (m)")
+        ax.set_ylabel("CDF")
+        ax.set_xlim(left=0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in list(axes.flat)[len(scenes) :]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(result: EvaluationResult, out_dir: Path, title: str, extra: dict | None = None) -> dict[str, Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    markdown = table_markdown(result, title) + "\n\n" + paper_table_markdown(result.scenes) + "\n"
+    paths = {
+        "markdown": out_dir / "table.md",
+        "csv": out_dir / "table.csv",
+        "frames": out_dir / "frames.csv",
+        "cdf": out_dir / "chamfer_cdf.png",
+        "json": out_dir / "summary.json",
+    }
+    paths["markdown"].write_text(markdown)
+    write_csv(result, paths["csv"])
+    write_frames_csv(result, paths["frames"])
+    save_cdf_figure(result, paths["cdf"])
+    summary = {
+        method: {
+            scene: result.summary(method, None if scene == "all" else scene).to_dict()
+            for scene in result.scenes + ["all"]
+        }
+        for method in result.methods
+    }
+    paths["json"].write_text(json.dumps({"summary": summary, **(extra or {})}, indent=2))
+    return paths
