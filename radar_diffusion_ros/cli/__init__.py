@@ -16,6 +16,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("radar_diffusion_ros.cli.demo", "run the main job on this machine and print a summary"),
     "heatmap": ("radar_diffusion_ros.cli.heatmap", "ADC frame (.bin or .npy) -> RAH .npy, PNG and optional OS-CFAR points"),
     "benchmark-dsp": ("radar_diffusion_ros.cli.benchmark_dsp", "time the RAH front end against the reference numpy chain"),
+    "emulate-dca1000": (
+        "radar_diffusion_ros.cli.emulate_dca1000",
+        "emulate a DCA1000EVM + radar on 127.0.0.1 (config protocol, radar CLI on a pty, data stream, faults)",
+    ),
+    "benchmark-dca1000": (
+        "radar_diffusion_ros.cli.benchmark_dca1000",
+        "sustained loss-free capture rate of the DCA1000 bridge on loopback (frames/s, MB/s)",
+    ),
 }
 
 

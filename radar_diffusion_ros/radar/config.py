@@ -724,3 +724,75 @@ class TiMmwaveConfig:
             lines = ", ".join(str(line.line_no) for line in found)
             raise RadarConfigError(f"given {len(found)} times (lines {lines}); one is supported", command, self.path)
         return found
+
+
+@dataclass(frozen=True)
+class LvdsStreamConfig:
+    """``lvdsStreamCfg <subFrameIdx> <enableHeader> <dataFmt> <enableSW>`` of a TI mmWave CLI file."""
+
+    line_no: int
+    enable_header: bool
+    data_format: int
+    enable_sw: bool
+
+
+def check_raw_adc_capture(
+    config: TiMmwaveConfig, waveform: Waveform, require_lvds: bool = True
+) -> LvdsStreamConfig | None:
+    """Check that the configuration streams plain raw ADC data over 2 LVDS lanes, as the DCA1000 bridge expects.
+
+    Raw capture needs frame-based chirps (``dfeDataOutputMode 1``), ADC data on LVDS without the HSI header
+    and without software (user data) sessions (``lvdsStreamCfg -1 0 1 0``), and an even number of samples per
+    chirp (2 lanes carry two samples per group of 4 int16). Returns the parsed ``lvdsStreamCfg`` (``None`` if the
+    file has none and ``require_lvds`` is false).
+    """
+    src = config.path
+    for line in config._find("dfeDataOutputMode", required=False):
+        if config._number(line, 0, "modeType", integer=True) != 1:
+            raise RadarConfigError(
+                f"line {line.line_no}: only frame-based chirps (dfeDataOutputMode 1) are supported: {line.text!r}",
+                "dfeDataOutputMode",
+                src,
+            )
+    if waveform.num_adc_samples_per_chirp % 2:
+        raise RadarConfigError(
+            f"{waveform.num_adc_samples_per_chirp} samples per chirp: 2-lane LVDS capture needs an even number",
+            "profileCfg numAdcSamples",
+            src,
+        )
+    found = config._find("lvdsStreamCfg", required=False)
+    if not found:
+        if require_lvds:
+            raise RadarConfigError(
+                "missing: without 'lvdsStreamCfg -1 0 1 0' the radar streams no ADC data to the DCA1000",
+                "lvdsStreamCfg",
+                src,
+            )
+        return None
+    if len(found) > 1:
+        lines = ", ".join(str(line.line_no) for line in found)
+        raise RadarConfigError(f"given {len(found)} times (lines {lines}); one is supported", "lvdsStreamCfg", src)
+    line = found[0]
+    header = config._number(line, 1, "enableHeader", integer=True)
+    data_format = config._number(line, 2, "dataFmt", integer=True)
+    enable_sw = config._number(line, 3, "enableSW", integer=True)
+    if header != 0:
+        raise RadarConfigError(
+            f"line {line.line_no}: enableHeader must be 0 (the HSI header is not supported in raw capture): {line.text!r}",
+            "lvdsStreamCfg",
+            src,
+        )
+    if data_format != 1:
+        raise RadarConfigError(
+            f"line {line.line_no}: dataFmt must be 1 (ADC samples), got {data_format}: {line.text!r}",
+            "lvdsStreamCfg",
+            src,
+        )
+    if enable_sw != 0:
+        raise RadarConfigError(
+            f"line {line.line_no}: enableSW must be 0 (software sessions would mix user data into the ADC stream): "
+            f"{line.text!r}",
+            "lvdsStreamCfg",
+            src,
+        )
+    return LvdsStreamConfig(line.line_no, bool(header), data_format, bool(enable_sw))

@@ -7,6 +7,7 @@ is_dense True.
 
 from __future__ import annotations
 
+import array
 import sys
 
 import numpy as np
@@ -108,5 +109,6 @@ def radar_cube_msg(samples: np.ndarray, waveform: Waveform, header: Header):
     msg.adc_start_time = float(waveform.adc_start_time_s)
     msg.ramp_end_time = float(waveform.ramp_end_time_s)
     msg.frequency_slope = float(waveform.frequency_slope_hz_per_s)
-    msg.samples = np.ascontiguousarray(samples, dtype=np.int16).reshape(-1)
+    # array.array takes the fast path of the generated setter (a numpy array is checked per element).
+    msg.samples = array.array("h", np.ascontiguousarray(samples, dtype=np.int16).tobytes())
     return msg
