@@ -172,3 +172,34 @@ def test_entry_point_fails_naming_the_rejected_cfg_line(capsys):
     error = capsys.readouterr().err
     assert f"line {profile.line_no}" in error and profile.text in error and "Error -1" in error
     assert "START_RECORD" not in emulator.events
+
+
+def test_shipped_hardware_parameters_are_declared_and_valid():
+    import yaml
+
+    from radar_diffusion_ros.ros.bridge import PARAMETERS, validate_parameter
+
+    path = resources.PACKAGE_DIR.parent / "config" / "dca1000_bridge.yaml"
+    values = yaml.safe_load(path.read_text())["dca1000_bridge"]["ros__parameters"]
+    for name, value in values.items():
+        assert name in PARAMETERS, name
+        assert type(value) is type(PARAMETERS[name][0]), name
+        assert validate_parameter(name, value) is None, name
+    assert values["allow_remote"] is True
+
+
+@pytest.mark.parametrize(
+    "name, value, reason",
+    [
+        ("host_ip", "192.168.33", "not an IPv4 address"),
+        ("radar_cfg", "/no/such.cfg", "no such file"),
+        ("qos_reliability", "sometimes", "reliable, best_effort"),
+        ("qos_depth", 0, "outside 1..100"),
+        ("data_port", 70000, "outside 1..65535"),
+        ("topic", "", "must not be empty"),
+    ],
+)
+def test_parameter_validation_gives_the_reason(name, value, reason):
+    from radar_diffusion_ros.ros.bridge import validate_parameter
+
+    assert reason in validate_parameter(name, value)

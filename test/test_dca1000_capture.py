@@ -327,7 +327,7 @@ def test_capture_over_udp_with_loss_matches_the_emulator_exactly(loss):
 
 
 def test_capture_over_udp_with_restarts_and_truncation():
-    faults = Faults(truncate=0.02, restart_before=(4, 8), restart_mid_frame=True, seed=6)
+    faults = Faults(truncate=0.02, restart_every=4, restart_mid_frame=True, seed=6)
     waveform, emulator, frames, stats = capture_with(faults)
     sent = {(f.session, f.index): f for f in emulator.sent}
     assert stats.restarts == 2

@@ -98,7 +98,6 @@ def run(args: argparse.Namespace) -> int:
             error_status[_command_code(name)] = int(status, 0)
         except ValueError:
             raise CliError(f"--error-status {item!r}: expected COMMAND=STATUS") from None
-    restarts = tuple(range(args.restart_every, 1 << 30, args.restart_every))[:10000] if args.restart_every > 0 else ()
     try:
         faults = Faults(
             loss=args.loss,
@@ -106,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             reorder_distance=args.reorder_distance,
             duplicate=args.duplicate,
             truncate=args.truncate,
-            restart_before=restarts,
+            restart_every=args.restart_every,
             restart_mid_frame=args.restart_mid_frame,
             seed=args.seed,
         )

@@ -41,6 +41,7 @@ class CaptureStats:
     packets_duplicated: int = 0
     packets_late: int = 0
     packets_malformed: int = 0
+    packets_foreign: int = 0
     packets_skipped: int = 0
     sequence_jumps: int = 0
     frames_complete: int = 0
@@ -143,7 +144,11 @@ class FrameAssembler:
             if self._max_seq - seq > self.reorder_window:
                 # Far behind: a straggler, or the first packet of a restarted capture. The next packet decides.
                 candidate = self._candidate
-                if candidate is not None and candidate[0] < seq <= candidate[0] + self.reorder_window and bc > candidate[1]:
+                if (
+                    candidate is not None
+                    and candidate[0] < seq <= candidate[0] + self.reorder_window
+                    and bc > candidate[1]
+                ):
                     self._candidate = None
                     out = self._restart(candidate[0], candidate[1], len(candidate[2]) - DATA_HEADER_BYTES, False)
                     self._accept(candidate[0], candidate[1], candidate[2], candidate[3])
@@ -425,7 +430,7 @@ class CaptureThread:
                 continue
             if fpga_ip is not None and sender[0] != fpga_ip:
                 with lock:
-                    assembler.stats.packets_malformed += 1
+                    assembler.stats.packets_foreign += 1
                 continue
             now = clock()
             self.last_packet_s = now

@@ -215,6 +215,7 @@ class Faults:
     duplicate: float = 0.0
     truncate: float = 0.0
     restart_before: tuple[int, ...] = ()  # restart the capture (sequence 1, byte count 0) before these frames
+    restart_every: int = 0  # ... and before every N-th frame (0: never)
     restart_mid_frame: bool = False  # ... cutting the frame before each restart in half
     drop_sequences: frozenset[int] = frozenset()  # packets dropped by sequence number (first session only)
     seed: int = 0
@@ -226,6 +227,15 @@ class Faults:
                 raise EmulatorError(f"fault {name} = {value} must be a probability in [0, 1]")
         if self.reorder_distance < 1:
             raise EmulatorError(f"reorder distance {self.reorder_distance} must be at least 1 packet")
+        if self.restart_every < 0:
+            raise EmulatorError(f"restart_every {self.restart_every} must be zero or positive")
+
+    def restarts_before(self, frame_number: int) -> bool:
+        if frame_number <= 0:
+            return False
+        return frame_number in self.restart_before or (
+            self.restart_every > 0 and frame_number % self.restart_every == 0
+        )
 
 
 @dataclass
@@ -525,10 +535,10 @@ class Dca1000Emulator:
                     while self._streaming():
                         self._state.wait(0.1)
                 continue
-            if frame_number > 0 and frame_number in self.faults.restart_before:
+            if self.faults.restarts_before(frame_number):
                 self._pause()
                 self._new_session()
-            half = self.faults.restart_mid_frame and (frame_number + 1) in self.faults.restart_before
+            half = self.faults.restart_mid_frame and self.faults.restarts_before(frame_number + 1)
             self._send_frame(frame_number, next_time, half)
             frame_number += 1
             next_time += self.frame_period_s

@@ -99,7 +99,7 @@ def check_address(host: str, what: str, allow_remote: bool = False) -> str:
     if not address.is_loopback and not allow_remote:
         raise NetworkGuardError(
             f"{what} {host} is not a loopback address; talking to real hardware needs the explicit allow_remote "
-            "setting (tests and demos stay on 127.0.0.1)"
+            "setting (ROS parameter allow_remote:=true); tests and demos stay on 127.0.0.1"
         )
     return str(address)
 

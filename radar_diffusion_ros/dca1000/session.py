@@ -134,6 +134,7 @@ class Dca1000Bridge:
             reorder_window=settings.reorder_window,
             frame_timeout_s=settings.frame_timeout_s,
             allow_remote=settings.allow_remote,
+            fpga_ip=settings.fpga_ip,
         )
         self._queue: collections.deque[AssembledFrame] = collections.deque()
         self._ready = threading.Condition()
@@ -166,6 +167,11 @@ class Dca1000Bridge:
             if self.radar is not None and has_start:
                 self.radar.start_sensor()
                 self._sensor_started = True
+            elif self.radar is None:
+                self.log(
+                    "radar_port is empty: the radar is configured elsewhere; start it (sensorStart) after the DCA1000 "
+                    "records, or the frame boundaries will be wrong"
+                )
             self.log(
                 f"capturing {' x '.join(map(str, self.waveform.cube_shape))} frames ({self.frame_bytes} bytes) on "
                 f"{self.capture.address[0]}:{self.capture.port}, receive buffer {self.capture.receive_buffer_bytes} bytes"

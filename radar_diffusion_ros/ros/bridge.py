@@ -227,6 +227,8 @@ class Dca1000BridgeNode(Node):
 
     # Frames -------------------------------------------------------------------------------------
     def _publish(self, frame: BridgeFrame) -> None:
+        if self._stopped or not self.context.ok():
+            return  # shutting down: the frames flushed by the capture have nowhere to go
         header = Header(stamp=seconds_to_stamp(frame.stamp_s), frame_id=self.frame_id)
         self.publisher.publish(radar_cube_msg(frame.samples, self.waveform, header))
         self._published += 1
@@ -259,6 +261,7 @@ class Dca1000BridgeNode(Node):
             "Packets duplicated": stats.packets_duplicated,
             "Packets late": stats.packets_late,
             "Malformed packets": stats.packets_malformed,
+            "Packets from other senders": stats.packets_foreign,
             "Complete frames": stats.frames_complete,
             "Incomplete frames": stats.frames_incomplete,
             "Incomplete frames dropped": counters.frames_dropped_incomplete,

@@ -1,0 +1,20 @@
+# dca1000_bridge on a real AWR1843BOOST + DCA1000EVM with TI's default network set-up
+# (host 192.168.33.30, FPGA 192.168.33.180). Set radar_port to the radar's CLI UART and
+# radar_cfg to your mmWave CLI .cfg (default: the packaged xwr18xx example), then:
+#   ros2 run radar_diffusion_ros dca1000_bridge --ros-args --params-file <this file>
+dca1000_bridge:
+  ros__parameters:
+    allow_remote: true          # the hardware is not on loopback
+    radar_port: /dev/ttyACM0    # empty: the radar is configured (and started after the bridge) elsewhere
+    radar_baud: 115200
+    host_ip: 192.168.33.30
+    fpga_ip: 192.168.33.180
+    config_port: 4096
+    fpga_config_port: 4096
+    data_port: 4098
+    iq_order: auto              # auto (adcbufCfg SampleSwap) | i_first | q_first
+    frame_id: radar
+    topic: /dca_node/data_cube
+    publish_incomplete: false
+    qos_reliability: reliable
+    qos_depth: 2
