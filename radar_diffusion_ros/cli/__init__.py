@@ -22,6 +22,22 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.benchmark_dsp",
         "time the RAH front end against the reference numpy chain",
     ),
+    "emulate-dca1000": (
+        "radar_diffusion_ros.cli.emulate_dca1000",
+        "emulate a DCA1000EVM + radar on 127.0.0.1 (config protocol, radar CLI on a pty, data stream, faults)",
+    ),
+    "benchmark-dca1000": (
+        "radar_diffusion_ros.cli.benchmark_dca1000",
+        "sustained loss-free capture rate of the DCA1000 bridge on loopback (frames/s, MB/s)",
+    ),
+    "process": (
+        "radar_diffusion_ros.cli.process",
+        "run the pipeline on every radar frame of a bag and write the clouds to a ROS 2 bag",
+    ),
+    "evaluate": (
+        "radar_diffusion_ros.cli.evaluate",
+        "paper Table I metrics (OS-CFAR, EDM, CD) and Chamfer CDFs on a dataset or bag",
+    ),
 }
 
 

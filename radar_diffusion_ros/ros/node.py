@@ -16,7 +16,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -30,7 +29,7 @@ from ..pipeline import STAGES, PipelineSettings, PipelineSettingsError, RadarPip
 from ..radar.adc import RadarFrameError
 from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
 from ..radar.rah import RAHParamsError
-from .diagnostics import diagnostic_array
+from .diagnostics import DiagnosticsPublisher
 from .messages import image_32fc1, points_to_cloud, stamp_to_seconds
 
 NODE_NAME = "radar_diffusion_node"
@@ -113,7 +112,7 @@ class RadarDiffusionNode(Node):
         self.cfar_publisher = self.create_publisher(PointCloud2, p["cfar_topic"], output_qos)
         self.rah_publisher = self.create_publisher(Image, p["rah_image_topic"], output_qos)
         self.bev_publisher = self.create_publisher(Image, p["bev_image_topic"], output_qos)
-        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diagnostics = DiagnosticsPublisher(self, hardware_id=p["input_topic"])
         self.monitor = StreamMonitor(STAGES + ("publish",))
         self.monitor.policy.stale_after_s = p["stale_timeout_s"]
         self._slot = None
@@ -371,8 +370,9 @@ class RadarDiffusionNode(Node):
             "Execution provider": self.runner.provider,
             "Input topic": self._static["input_topic"],
         }
-        self.diagnostics_publisher.publish(
-            diagnostic_array(self, DIAGNOSTIC_TASK, self._static["input_topic"], snapshot, extra)
+        values = {**snapshot.values, **extra}
+        self.diagnostics.publish(
+            [self.diagnostics.status(DIAGNOSTIC_TASK, bytes([snapshot.level]), snapshot.message, values)]
         )
         if snapshot.level == STALE and self.monitor.received:
             self.get_logger().warn(snapshot.message, throttle_duration_sec=10.0)
