@@ -72,6 +72,11 @@ class RadarPipeline:
         self.runner = runner
         meta = runner.metadata
         self.grid: PolarGrid = meta.grid
+        if self.grid.max_range_m > config.waveform.max_range_m * 1.01:
+            raise PipelineSettingsError(
+                f"the model's grid reaches {self.grid.max_range_m:g} m, beyond the radar's unambiguous range "
+                f"{config.waveform.max_range_m:.2f} m ({config.waveform.source})"
+            )
         rah_params = RAHParams.from_dict(getattr(meta, "rah_params", {}) or {})
         if config.coupling is None and rah_params.remove_coupling:
             rah_params = replace(rah_params, remove_coupling=False)

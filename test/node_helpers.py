@@ -1,0 +1,102 @@
+"""Shared pieces of the ROS node tests: an in-process node, simulated frames, tiny models."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from radar_diffusion_ros import resources
+from radar_diffusion_ros.grid import PolarGrid
+
+
+def default_model() -> Path:
+    """The shipped default model; its absence is a failure, not a skip."""
+    path = resources.DEFAULT_MODEL
+    if not path.is_file():
+        pytest.fail(f"the shipped default model {path} is missing (see radar_diffusion_ros/models/MODEL_CARD.md to rebuild it)")
+    return path
+
+
+class InProcessNode:
+    """radar_diffusion_node in its own context and executor thread, in this process."""
+
+    def __init__(self, **parameters):
+        from radar_diffusion_ros.ros.node import RadarDiffusionNode
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        overrides = [Parameter(name, value=value) for name, value in parameters.items()]
+        try:
+            self.node = RadarDiffusionNode(context=self.context, parameter_overrides=overrides)
+        except Exception:
+            rclpy.shutdown(context=self.context)
+            raise
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._running = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while self._running and rclpy.ok(context=self.context):
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self._running = False
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def simulated_sequence(scene: str = "hallway", seed: int = 11, num_frames: int = 12):
+    """Radar frames (int16 samples, stamps) and BEV targets of a short simulated sequence."""
+    from radar_diffusion_ros.data.simulator import SequenceParams, SequenceSimulator
+    from radar_diffusion_ros.data.scene import make_scene
+
+    sim = SequenceSimulator(make_scene(scene, seed), seed, params=SequenceParams(num_frames=num_frames))
+    frames = [sim.radar_frame(i) for i in range(num_frames)]
+    return sim, frames
+
+
+def export_tiny_model(path: Path, grid: PolarGrid | None = None, history_frames: int = 1, **metadata) -> Path:
+    """An untrained, very small consistency model (for start-up and plumbing tests only)."""
+    from radar_diffusion_ros.model.consistency import ConsistencyFunction
+    from radar_diffusion_ros.model.export import build_metadata, export_model
+    from radar_diffusion_ros.model.unet import UNet, preset_config
+
+    grid = grid or PolarGrid()
+    config = preset_config("small", history_frames=history_frames, model_channels=8, channel_mult=(1, 2), attention_resolutions=(), norm_groups=4)
+    model = ConsistencyFunction(UNet(config)).eval()
+    export_model(model, path, build_metadata(model, grid, **metadata), check=False)
+    return path
+
+
+def wait_until(predicate, timeout_s: float, period_s: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period_s)
+    return bool(predicate())
+
+
+def values_of(status) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def numbers(values: dict[str, str], key: str) -> float:
+    return float(values[key])
+
+
+def nearest_distances(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
+    return cKDTree(reference[:, :2]).query(points[:, :2])[0]

@@ -1,0 +1,258 @@
+"""radar_diffusion_node on the local ROS domain: outputs, parameters, diagnostics, bad input, load."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from node_helpers import InProcessNode, default_model, export_tiny_model, nearest_distances, simulated_sequence, wait_until
+
+from radar_diffusion_ros.radar.config import RadarConfig
+from radar_diffusion_ros.ros.streaming import StreamClient
+
+pytestmark = pytest.mark.ros
+
+WAVEFORM = RadarConfig.coloradar().waveform
+
+
+@pytest.fixture(scope="module")
+def sequence():
+    return simulated_sequence("hallway", seed=11, num_frames=12)
+
+
+@pytest.fixture(scope="module")
+def running():
+    default_model()
+    node = InProcessNode(stale_timeout_s=1.5)
+    client = StreamClient(name="node_test_client")
+    client.wait_for_node(60)
+    yield node, client
+    client.close()
+    node.close()
+
+
+def clear(client: StreamClient) -> None:
+    with client._lock:
+        client.collected.clouds.clear()
+        client.collected.diagnostics.clear()
+
+
+def stream_and_collect(client, frames, rate_hz, timeout_s=30.0):
+    clear(client)
+    stamps = client.stream([f.samples for f in frames], WAVEFORM, rate_hz)
+    assert client.wait_for_clouds(len(frames), timeout_s), f"{len(client.collected.clouds)} of {len(frames)} clouds"
+    return stamps
+
+
+def test_one_cloud_per_frame_with_the_input_stamp(running, sequence):
+    node, client = running
+    _, frames = sequence
+    stamps = stream_and_collect(client, frames, rate_hz=5.0)
+    clouds = sorted(client.collected.clouds, key=lambda c: c.stamp_s)
+    assert len(clouds) == len(frames)
+    np.testing.assert_allclose([c.stamp_s for c in clouds], stamps, atol=1e-6)
+    assert all(c.frame_id == "radar" for c in clouds)
+    assert all(len(c.points) > 0 for c in clouds)
+
+
+def test_cloud_layout_is_create_clouds(running, sequence):
+    """Byte-for-byte what sensor_msgs_py's create_cloud builds, readable by its read_points."""
+    import pointcloud2
+    from sensor_msgs.msg import PointCloud2
+
+    node, client = running
+    _, frames = sequence
+    received = []
+    sub = client.node.create_subscription(PointCloud2, "/radar/dense_points", received.append, 10)
+    try:
+        stream_and_collect(client, frames[:2], rate_hz=5.0)
+        assert wait_until(lambda: len(received) >= 2, 10)
+    finally:
+        client.node.destroy_subscription(sub)
+    msg = received[-1]
+    assert (msg.height, msg.point_step, msg.row_step, msg.is_bigendian) == (1, 16, 16 * msg.width, False)
+    assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1), ("intensity", 12, 7, 1)]
+    points = pointcloud2.read_points(msg, field_names=["x", "y", "z", "intensity"])
+    xyz = np.stack([points["x"], points["y"], points["z"], points["intensity"]], axis=1)
+    reference = pointcloud2.create_cloud(msg.header, [pointcloud2.PointField(f.name, f.offset, f.datatype, f.count) for f in msg.fields], xyz)
+    assert bytes(reference.data) == bytes(msg.data)
+    assert reference.row_step == msg.row_step and reference.point_step == msg.point_step
+    assert np.all(xyz[:, 2] == 0) and np.all((xyz[:, 3] >= 0) & (xyz[:, 3] <= 1))
+    ranges = np.hypot(xyz[:, 0], xyz[:, 1])
+    assert ranges.max() <= 16.0 and np.all(xyz[:, 0] >= -16.0)
+
+
+def test_points_lie_on_the_simulated_walls(running, sequence):
+    from radar_diffusion_ros.data.bev import BEVBuilder
+
+    node, client = running
+    sim, frames = sequence
+    stream_and_collect(client, frames, rate_hz=5.0)
+    clouds = {round(c.stamp_s, 6): c for c in client.collected.clouds}
+    builder = BEVBuilder(node.node.grid, sim.rig.lidar_to_radar)
+    close = []
+    recall = []
+    for i, frame in enumerate(frames[2:], start=2):
+        cloud = clouds[round(frame.stamp_ns * 1e-9, 6)]
+        lidar_index = int(np.argmin(np.abs(sim.lidar_times_s - sim.radar_times_s[i])))
+        _, walls = builder(sim.lidar_scan(lidar_index).points)
+        distances = nearest_distances(cloud.points, walls)
+        close.append(np.mean(distances < 0.5))
+        recall.append(np.mean(nearest_distances(walls, cloud.points) < 0.5))
+    # Most predicted points are on LiDAR-seen structure and much of the structure is covered.
+    assert np.mean(close) > 0.7, close
+    assert np.mean(recall) > 0.4, recall
+
+
+def set_parameters(client: StreamClient, **values):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    service = client.node.create_client(SetParameters, "/radar_diffusion_node/set_parameters")
+    try:
+        assert service.wait_for_service(timeout_sec=10)
+        request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        future = service.call_async(request)
+        assert wait_until(future.done, 10)
+        return future.result().results
+    finally:
+        client.node.destroy_client(service)
+
+
+def test_parameter_service_changes_output_and_rejects_bad_values(running, sequence):
+    node, client = running
+    _, frames = sequence
+    stream_and_collect(client, frames[:4], rate_hz=5.0)
+    baseline = np.mean([len(c.points) for c in client.collected.clouds[-2:]])
+    try:
+        (result,) = set_parameters(client, threshold=0.85)
+        assert result.successful, result.reason
+        stream_and_collect(client, frames[:4], rate_hz=5.0)
+        strict = np.mean([len(c.points) for c in client.collected.clouds[-2:]])
+        assert strict < 0.8 * baseline, (strict, baseline)
+        (bad,) = set_parameters(client, threshold=1.5)
+        assert not bad.successful and "threshold" in bad.reason
+        (bad_type,) = set_parameters(client, num_steps="three")
+        assert not bad_type.successful and bad_type.reason
+        (read_only,) = set_parameters(client, model_path="/tmp/other.onnx")
+        assert not read_only.successful and "read-only" in read_only.reason.lower()
+        (too_far,) = set_parameters(client, max_range_m=40.0)
+        assert not too_far.successful
+        assert node.node.get_parameter("threshold").value == pytest.approx(0.85)
+    finally:
+        set_parameters(client, threshold=float(node.node.runner.metadata.threshold))
+
+
+def diagnostics(client: StreamClient, timeout_s: float = 5.0) -> dict:
+    assert wait_until(lambda: client.latest_diagnostics() is not None, timeout_s)
+    return client.latest_diagnostics()
+
+
+def test_diagnostics_carry_rates_counts_latencies_and_model(running, sequence):
+    node, client = running
+    _, frames = sequence
+    stream_and_collect(client, frames, rate_hz=8.0)
+    time.sleep(1.2)
+    values = diagnostics(client)
+    assert values["name"] == "radar_diffusion_node: Radar diffusion pipeline"
+    assert values["hardware_id"] == "/dca_node/data_cube"
+    for key in ("Input rate (Hz)", "Output rate (Hz)", "Frames received", "Frames processed", "Frames dropped", "Frames rejected", "Model file", "Model sha256", "Execution provider", "Last error"):
+        assert key in values, key
+    for stage in ("Decode", "Rah", "Inference", "Points", "Publish", "End-to-end"):
+        for stat in ("p50", "p95", "max"):
+            assert f"{stage} latency {stat} (ms)" in values
+    assert int(values["Frames received"]) >= len(frames) and int(values["Frames processed"]) >= len(frames) - 1
+    assert 0 < float(values["Inference latency p50 (ms)"]) < 1000
+    assert float(values["Rah latency p50 (ms)"]) < 100
+    assert float(values["End-to-end latency p50 (ms)"]) >= float(values["Inference latency p50 (ms)"])
+    assert float(values["Input rate (Hz)"]) > 0.5
+    assert values["Execution provider"] == "CPUExecutionProvider"
+    assert len(values["Model sha256"]) == 64
+    # Without input the status turns STALE.
+    assert wait_until(lambda: client.latest_diagnostics()["level"] == "3", 8), client.latest_diagnostics()
+
+
+def test_malformed_frames_are_counted_and_later_frames_processed(running, sequence):
+    from std_msgs.msg import Header
+
+    from radar_diffusion_ros.ros.messages import radar_cube_msg, seconds_to_stamp
+
+    node, client = running
+    _, frames = sequence
+    before = int(node.node.monitor.rejected)
+    bad = []
+    short = radar_cube_msg(frames[0].samples[:1000], WAVEFORM, Header(stamp=seconds_to_stamp(time.time()), frame_id="radar"))
+    bad.append(short)
+    zero = radar_cube_msg(frames[0].samples, WAVEFORM, Header(stamp=seconds_to_stamp(time.time()), frame_id="radar"))
+    zero.num_tx = 0
+    bad.append(zero)
+    other = radar_cube_msg(frames[0].samples, WAVEFORM, Header(stamp=seconds_to_stamp(time.time()), frame_id="radar"))
+    other.frequency_slope = 60e12  # a waveform the model was not made for
+    bad.append(other)
+    clear(client)
+    for msg in bad:
+        client.publish_message(msg)
+        time.sleep(0.3)
+    assert wait_until(lambda: node.node.monitor.rejected - before == 3, 10)
+    stamp = client.publish(frames[1].samples, WAVEFORM)
+    assert client.wait_for_clouds(1, 10)
+    assert client.collected.clouds[-1].stamp_s == pytest.approx(stamp)
+    time.sleep(1.2)
+    values = diagnostics(client)
+    assert int(values["Frames rejected"]) >= 3
+    assert values["level"] == "2" and "rejected" in values["message"]  # ERROR on repeated bad input
+    assert "does not match" in values["Last error"] or "expected" in values["Last error"]
+
+
+def test_burst_of_50_hz_drops_frames_without_growing_latency_or_memory(running, sequence):
+    import psutil
+
+    node, client = running
+    _, frames = sequence
+    process = psutil.Process()
+    rss_before = process.memory_info().rss
+    received_before = node.node.monitor.received
+    dropped_before = node.node.monitor.dropped
+    clear(client)
+    count = 100
+    client.stream([f.samples for f in frames], WAVEFORM, rate_hz=50.0, count=count)
+    assert wait_until(lambda: node.node.monitor.received - received_before >= count, 20)
+    wait_until(lambda: node.node._slot is None, 5)
+    time.sleep(0.5)
+    monitor = node.node.monitor
+    received = monitor.received - received_before
+    dropped = monitor.dropped - dropped_before
+    assert received == count
+    assert dropped > 0, "50 Hz is faster than inference here: drops must be counted"
+    assert len(client.collected.clouds) + dropped == count
+    latencies = np.array([c.received_s - c.stamp_s for c in client.collected.clouds])
+    # Latest-frame policy: late clouds are no older than early ones (no queue building up).
+    assert np.median(latencies[-10:]) < max(3 * np.median(latencies[:10]), 0.5)
+    assert latencies.max() < 2.0
+    growth_mb = (process.memory_info().rss - rss_before) / 2**20
+    assert growth_mb < 100, f"RSS grew {growth_mb:.0f} MB during the burst"
+
+
+def test_startup_fails_with_one_line_for_missing_corrupt_or_incompatible_models(tmp_path):
+    from radar_diffusion_ros.grid import PolarGrid
+    from radar_diffusion_ros.ros.node import NodeStartupError
+
+    corrupt = tmp_path / "corrupt.onnx"
+    corrupt.write_bytes(b"not an onnx model at all")
+    far = export_tiny_model(tmp_path / "far.onnx", grid=PolarGrid(max_range_m=40.0))
+    cases = [(tmp_path / "missing.onnx", "not found"), (corrupt, "not a loadable ONNX model"), (far, "40")]
+    for path, message in cases:
+        with pytest.raises(NodeStartupError) as info:
+            InProcessNode(model_path=str(path))
+        text = str(info.value)
+        assert message in text and "\n" not in text, text
+
+
+def test_main_exits_with_status_1_and_one_line(tmp_path, capfd):
+    from radar_diffusion_ros.ros.node import main
+
+    status = main(["radar_diffusion_node", "--ros-args", "-p", f"model_path:={tmp_path / 'nope.onnx'}"])
+    assert status == 1
+    err = capfd.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("radar_diffusion_node: error: model:") and "not found" in err[-1]
