@@ -20,7 +20,9 @@ def default_model() -> Path:
     """The shipped default model; its absence is a failure, not a skip."""
     path = resources.DEFAULT_MODEL
     if not path.is_file():
-        pytest.fail(f"the shipped default model {path} is missing (see radar_diffusion_ros/models/MODEL_CARD.md to rebuild it)")
+        pytest.fail(
+            f"the shipped default model {path} is missing (see radar_diffusion_ros/models/MODEL_CARD.md to rebuild it)"
+        )
     return path
 
 
@@ -73,7 +75,14 @@ def export_tiny_model(path: Path, grid: PolarGrid | None = None, history_frames:
     from radar_diffusion_ros.model.unet import UNet, preset_config
 
     grid = grid or PolarGrid()
-    config = preset_config("small", history_frames=history_frames, model_channels=8, channel_mult=(1, 2), attention_resolutions=(), norm_groups=4)
+    config = preset_config(
+        "small",
+        history_frames=history_frames,
+        model_channels=8,
+        channel_mult=(1, 2),
+        attention_resolutions=(),
+        norm_groups=4,
+    )
     model = ConsistencyFunction(UNet(config)).eval()
     export_model(model, path, build_metadata(model, grid, **metadata), check=False)
     return path

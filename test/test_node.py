@@ -6,7 +6,14 @@ import time
 
 import numpy as np
 import pytest
-from node_helpers import InProcessNode, default_model, export_tiny_model, nearest_distances, simulated_sequence, wait_until
+from node_helpers import (
+    InProcessNode,
+    default_model,
+    export_tiny_model,
+    nearest_distances,
+    simulated_sequence,
+    wait_until,
+)
 
 from radar_diffusion_ros.radar.config import RadarConfig
 from radar_diffusion_ros.ros.streaming import StreamClient
@@ -72,10 +79,17 @@ def test_cloud_layout_is_create_clouds(running, sequence):
         client.node.destroy_subscription(sub)
     msg = received[-1]
     assert (msg.height, msg.point_step, msg.row_step, msg.is_bigendian) == (1, 16, 16 * msg.width, False)
-    assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1), ("intensity", 12, 7, 1)]
+    assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [
+        ("x", 0, 7, 1),
+        ("y", 4, 7, 1),
+        ("z", 8, 7, 1),
+        ("intensity", 12, 7, 1),
+    ]
     points = pointcloud2.read_points(msg, field_names=["x", "y", "z", "intensity"])
     xyz = np.stack([points["x"], points["y"], points["z"], points["intensity"]], axis=1)
-    reference = pointcloud2.create_cloud(msg.header, [pointcloud2.PointField(f.name, f.offset, f.datatype, f.count) for f in msg.fields], xyz)
+    reference = pointcloud2.create_cloud(
+        msg.header, [pointcloud2.PointField(f.name, f.offset, f.datatype, f.count) for f in msg.fields], xyz
+    )
     assert bytes(reference.data) == bytes(msg.data)
     assert reference.row_step == msg.row_step and reference.point_step == msg.point_step
     assert np.all(xyz[:, 2] == 0) and np.all((xyz[:, 3] >= 0) & (xyz[:, 3] <= 1))
@@ -112,7 +126,9 @@ def set_parameters(client: StreamClient, **values):
     service = client.node.create_client(SetParameters, "/radar_diffusion_node/set_parameters")
     try:
         assert service.wait_for_service(timeout_sec=10)
-        request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        request = SetParameters.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        )
         future = service.call_async(request)
         assert wait_until(future.done, 10)
         return future.result().results
@@ -157,7 +173,18 @@ def test_diagnostics_carry_rates_counts_latencies_and_model(running, sequence):
     values = diagnostics(client)
     assert values["name"] == "radar_diffusion_node: Radar diffusion pipeline"
     assert values["hardware_id"] == "/dca_node/data_cube"
-    for key in ("Input rate (Hz)", "Output rate (Hz)", "Frames received", "Frames processed", "Frames dropped", "Frames rejected", "Model file", "Model sha256", "Execution provider", "Last error"):
+    for key in (
+        "Input rate (Hz)",
+        "Output rate (Hz)",
+        "Frames received",
+        "Frames processed",
+        "Frames dropped",
+        "Frames rejected",
+        "Model file",
+        "Model sha256",
+        "Execution provider",
+        "Last error",
+    ):
         assert key in values, key
     for stage in ("Decode", "Rah", "Inference", "Points", "Publish", "End-to-end"):
         for stat in ("p50", "p95", "max"):
@@ -182,7 +209,9 @@ def test_malformed_frames_are_counted_and_later_frames_processed(running, sequen
     _, frames = sequence
     before = int(node.node.monitor.rejected)
     bad = []
-    short = radar_cube_msg(frames[0].samples[:1000], WAVEFORM, Header(stamp=seconds_to_stamp(time.time()), frame_id="radar"))
+    short = radar_cube_msg(
+        frames[0].samples[:1000], WAVEFORM, Header(stamp=seconds_to_stamp(time.time()), frame_id="radar")
+    )
     bad.append(short)
     zero = radar_cube_msg(frames[0].samples, WAVEFORM, Header(stamp=seconds_to_stamp(time.time()), frame_id="radar"))
     zero.num_tx = 0

@@ -34,6 +34,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.process",
         "run the pipeline on every radar frame of a bag and write the clouds to a ROS 2 bag",
     ),
+    "benchmark-node": (
+        "radar_diffusion_ros.cli.benchmark_node",
+        "sustained throughput and end-to-end latency of the live node at 10 Hz",
+    ),
+    "soak": (
+        "radar_diffusion_ros.cli.soak",
+        "10,000 frames through the running node: memory growth, crashes, lost frames",
+    ),
     "evaluate": (
         "radar_diffusion_ros.cli.evaluate",
         "paper Table I metrics (OS-CFAR, EDM, CD) and Chamfer CDFs on a dataset or bag",

@@ -133,6 +133,7 @@ class StreamClient:
         self.publisher = self.node.create_publisher(RadarCubeMsg, input_topic, qos)
         out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE)
         self.collected = Collected()
+        self.clouds_received = 0  # dense clouds since start (the list may be trimmed)
         self._lock = threading.Lock()
         self.keep_images = keep_images
         self.node.create_subscription(
@@ -224,6 +225,15 @@ class StreamClient:
                     return True
             time.sleep(0.02)
         return False
+
+    def wait_for_total_clouds(self, total: int, timeout_s: float) -> bool:
+        """Until ``clouds_received`` reaches ``total`` (independent of list trimming)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.clouds_received >= total:
+                return True
+            time.sleep(0.002)
+        return self.clouds_received >= total
 
     def latest_diagnostics(self) -> dict[str, str] | None:
         """Key/values of the newest radar_diffusion_node status, with 'level' and 'message'."""

@@ -1,0 +1,138 @@
+"""``radar-diffusion benchmark-node``: sustained throughput and end-to-end latency of the live node.
+
+radar_diffusion_node runs as a subprocess with the default model; simulated frames are published
+at ``--rate`` Hz (default 10), stamped at publication. Measured in one run: clouds received,
+drops, end-to-end latency (frame stamp -> cloud received here) p50/p95/max, the node's own stage
+latencies from /diagnostics, and the pipeline alone in this process on the same frames, so that
+the node's overhead beyond the pipeline (DDS both ways, callbacks, worker hand-off) is their
+difference. Targets (2-core machine): no drops, p95 end-to-end <= 50 ms, overhead <= 5 ms p50.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import CliError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--rate", type=float, default=10.0, help="input frame rate in Hz (default 10)")
+    parser.add_argument("--seconds", type=float, default=30.0, help="measured streaming time (default 30)")
+    parser.add_argument("--warmup-frames", type=int, default=20)
+    parser.add_argument("--model", type=Path, help="model (default: the packaged one)")
+    parser.add_argument("--out", type=Path, help="write the report (Markdown and JSON) here")
+
+
+def percentiles_ms(values) -> tuple[float, float, float]:
+    values = np.asarray(values, dtype=np.float64) * 1e3
+    if values.size == 0:
+        return (float("nan"),) * 3
+    return float(np.percentile(values, 50)), float(np.percentile(values, 95)), float(values.max())
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import resources
+    from ..model.runner import ConsistencyRunner, ModelError
+    from ..pipeline import RadarPipeline
+    from ..radar.config import RadarConfig
+    from ..ros.streaming import NodeProcess, StreamClient
+    from .soak import simulated_frames
+
+    if not args.rate > 0 or not args.seconds > 0:
+        raise CliError("--rate and --seconds must be positive")
+    config = RadarConfig.coloradar()
+    waveform = config.waveform
+    frames = simulated_frames(20, seed=5)
+    model_path = args.model or resources.DEFAULT_MODEL
+
+    # The pipeline alone, in this process, on the same frames.
+    try:
+        runner = ConsistencyRunner(model_path, threads=2)
+    except ModelError as exc:
+        raise CliError(f"model: {exc}") from None
+    pipeline = RadarPipeline(runner, config)
+    alone = []
+    for i in range(60):
+        start = time.perf_counter()
+        pipeline.process_samples(frames[i % len(frames)])
+        if i >= 10:
+            alone.append(time.perf_counter() - start)
+    del runner, pipeline
+
+    count = int(args.rate * args.seconds)
+    node = NodeProcess({"model_path": str(model_path)} if args.model else {})
+    client = StreamClient(name="benchmark_client")
+    try:
+        client.wait_for_node(120, node)
+        client.stream(frames, waveform, args.rate, count=args.warmup_frames)
+        client.wait_for_clouds(args.warmup_frames, 10)
+        time.sleep(1.0)
+        with client._lock:
+            client.collected.clouds.clear()
+        received_before = int((client.latest_diagnostics() or {}).get("Frames received", 0))
+        dropped_before = int((client.latest_diagnostics() or {}).get("Frames dropped", 0))
+        started = time.monotonic()
+        stamps = client.stream(frames, waveform, args.rate, count=count)
+        client.wait_for_clouds(count, 10)
+        elapsed = time.monotonic() - started
+        time.sleep(1.5)  # one more diagnostics period
+        diagnostics = client.latest_diagnostics() or {}
+        clouds = list(client.collected.clouds)
+    finally:
+        client.close()
+        node.stop()
+
+    sent = {round(s, 6) for s in stamps}
+    latencies = [c.received_s - c.stamp_s for c in clouds if round(c.stamp_s, 6) in sent]
+    e2e = percentiles_ms(latencies)
+    pipe = percentiles_ms(alone)
+    dropped = int(diagnostics.get("Frames dropped", 0)) - dropped_before
+    received = int(diagnostics.get("Frames received", 0)) - received_before
+    overhead_p50 = e2e[0] - pipe[0]
+    stage_rows = []
+    for stage in ("Decode", "Rah", "Inference", "Points", "Publish", "End-to-end"):
+        key = f"{stage} latency"
+        if f"{key} p50 (ms)" in diagnostics:
+            stage_rows.append(
+                f"| node: {stage.lower()} | {diagnostics[f'{key} p50 (ms)']} | {diagnostics[f'{key} p95 (ms)']} | {diagnostics[f'{key} max (ms)']} |"
+            )
+    lines = [
+        f"radar_diffusion_node at {args.rate:g} Hz input for {args.seconds:g} s ({count} frames), model {Path(model_path).name}, "
+        f"{platform.machine()}, onnxruntime CPU, 2 threads",
+        "",
+        f"- clouds received: {len(latencies)} of {count} frames sent; node counted {received} received, {dropped} dropped",
+        f"- sustained output rate: {len(latencies) / elapsed:.2f} Hz",
+        "",
+        "| latency | p50 (ms) | p95 (ms) | max (ms) |",
+        "| --- | ---: | ---: | ---: |",
+        f"| end to end (stamp -> cloud at subscriber) | {e2e[0]:.1f} | {e2e[1]:.1f} | {e2e[2]:.1f} |",
+        f"| pipeline alone (decode + RAH + inference + points, same frames, this process) | {pipe[0]:.1f} | {pipe[1]:.1f} | {pipe[2]:.1f} |",
+        *stage_rows,
+        "",
+        f"Node overhead beyond the pipeline (p50 end to end - p50 pipeline alone): {overhead_p50:.1f} ms",
+        f"Targets: no drops ({'met' if dropped == 0 and len(latencies) == count else 'NOT met'}), "
+        f"p95 end to end <= 50 ms ({'met' if e2e[1] <= 50 else 'NOT met'}), overhead <= 5 ms p50 ({'met' if overhead_p50 <= 5 else 'NOT met'})",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "benchmark_node.md").write_text(text + "\n")
+        report = {
+            "rate_hz": args.rate,
+            "frames": count,
+            "clouds": len(latencies),
+            "dropped": dropped,
+            "end_to_end_ms": e2e,
+            "pipeline_ms": pipe,
+            "overhead_p50_ms": overhead_p50,
+            "diagnostics": diagnostics,
+        }
+        (args.out / "benchmark_node.json").write_text(json.dumps(report, indent=2))
+    return 0
