@@ -1,0 +1,36 @@
+"""``radar-diffusion benchmark-model``: latency of one model inference, onnxruntime next to torch eager.
+
+Times the default (small) and the paper preset with random weights in one run, plus the wall-time
+ratio of one-step consistency sampling to Heun sampling of the EDM teacher. Prints a table and
+writes ``benchmark_model.md`` into ``--out`` when given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--threads", type=int, default=2, help="intra-op threads for both engines (default 2)")
+    parser.add_argument("--repeats", type=int, default=20, help="timed runs of the small preset (default 20)")
+    parser.add_argument("--paper-repeats", type=int, default=3, help="timed runs of the paper preset (default 3)")
+    parser.add_argument("--heun-steps", type=int, default=40, help="Heun steps of the EDM comparison (default 40)")
+    parser.add_argument("--history", type=int, default=1, help="RAH frames per input (default 1)")
+    parser.add_argument("--out", default=None, help="directory for benchmark_model.md and .json")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..model.benchmark import format_table, run_benchmark
+
+    result = run_benchmark(args.threads, args.repeats, args.paper_repeats, args.heun_steps, history=args.history)
+    table = format_table(result)
+    print(table)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "benchmark_model.md").write_text("# radar-diffusion benchmark-model\n\n" + table + "\n")
+        (out / "benchmark_model.json").write_text(json.dumps(result, indent=2))
+        print(f"wrote {out / 'benchmark_model.md'}")
+    return 0

@@ -1,0 +1,49 @@
+"""``radar-diffusion distill``: consistency distillation of a trained EDM teacher (Song et al. 2023).
+
+The student starts from the teacher's EMA weights; the target network is an EMA (``--target-ema``,
+0.95) of the student; ``--distance lpips`` needs ``--lpips-weights`` (``auto``: LPIPS when the
+weights are given, else L2). Resumes from ``<out>/checkpoint.pt``; ``torchrun`` as for ``train``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from .train import add_common_arguments, config_from_args, run_training
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--teacher", required=True, help="EDM teacher checkpoint (checkpoint.pt of 'radar-diffusion train')"
+    )
+    add_common_arguments(parser, "cd")
+    parser.add_argument("--num-scales", type=int, default=40, help="N of the Karras discretisation (default 40)")
+    parser.add_argument(
+        "--target-ema", type=float, default=0.95, help="EMA rate mu of the target network (default 0.95)"
+    )
+    parser.add_argument(
+        "--distance", choices=("auto", "l2", "lpips"), default="auto", help="consistency distance (default auto)"
+    )
+
+
+def _teacher_preset(path: str) -> str:
+    from ..model.training import TrainingError, load_checkpoint
+    from . import CliError
+
+    try:
+        return load_checkpoint(path)["net_config"]["preset"]
+    except TrainingError as exc:
+        raise CliError(str(exc)) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    config = config_from_args(
+        args,
+        "cd",
+        preset=_teacher_preset(args.teacher),
+        teacher=args.teacher,
+        num_scales=args.num_scales,
+        target_ema=args.target_ema,
+        distance=args.distance,
+    )
+    return run_training(config, not args.no_progress)

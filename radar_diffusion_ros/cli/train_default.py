@@ -1,0 +1,92 @@
+"""``radar-diffusion train-default``: reproduce the shipped default model in one command.
+
+EDM teacher of the small preset, consistency distillation, export of ``default_edm.onnx`` and
+``default_cd.onnx`` (threshold tuned on training frames). Defaults suit a 2-core CPU (about 2-3
+hours; the command prints an estimate measured on this machine). Run the same command again to
+resume after an interruption. Install the result with
+``cp <out>/default_cd.onnx <out>/default_edm.onnx radar_diffusion_ros/models/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from . import CliError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ..model.recipe import Recipe
+
+    d = Recipe(dataset="", out="")
+    parser.add_argument("--dataset", required=True, help="prepared dataset directory (with dataset.json)")
+    parser.add_argument(
+        "--out", required=True, help="output directory (teacher/, student/, default_*.onnx, recipe.json)"
+    )
+    parser.add_argument(
+        "--history", type=int, default=d.history_frames, help=f"RAH frames per input (default {d.history_frames})"
+    )
+    parser.add_argument("--batch-size", type=int, default=d.batch_size, help=f"global batch (default {d.batch_size})")
+    parser.add_argument(
+        "--teacher-steps", type=int, default=d.teacher_steps, help=f"EDM teacher steps (default {d.teacher_steps})"
+    )
+    parser.add_argument(
+        "--teacher-lr", type=float, default=d.teacher_lr, help=f"teacher RAdam lr (default {d.teacher_lr:g})"
+    )
+    parser.add_argument(
+        "--distill-steps", type=int, default=d.distill_steps, help=f"distillation steps (default {d.distill_steps})"
+    )
+    parser.add_argument(
+        "--distill-lr", type=float, default=d.distill_lr, help=f"distillation RAdam lr (default {d.distill_lr:g})"
+    )
+    parser.add_argument(
+        "--ema-decay",
+        type=float,
+        default=d.ema_decay,
+        help=f"decay of the exported EMA weights (default {d.ema_decay})",
+    )
+    parser.add_argument(
+        "--num-scales", type=int, default=d.num_scales, help=f"Karras discretisation N (default {d.num_scales})"
+    )
+    parser.add_argument(
+        "--lpips-weights", default=None, help="local LPIPS weight file; without it the losses are MSE / L2"
+    )
+    parser.add_argument("--seed", type=int, default=d.seed)
+    parser.add_argument("--threads", type=int, default=d.threads, help="torch threads (0 = torch default)")
+    parser.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every)
+    parser.add_argument("--no-tune-threshold", action="store_true", help="keep the paper's threshold 64/255")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..data.dataset import DatasetError
+    from ..model.export import ExportError
+    from ..model.recipe import Recipe, run_recipe
+    from ..model.training import TrainingError
+
+    recipe = Recipe(
+        dataset=args.dataset,
+        out=args.out,
+        history_frames=args.history,
+        batch_size=args.batch_size,
+        teacher_steps=args.teacher_steps,
+        teacher_lr=args.teacher_lr,
+        distill_steps=args.distill_steps,
+        distill_lr=args.distill_lr,
+        ema_decay=args.ema_decay,
+        num_scales=args.num_scales,
+        lpips_weights=args.lpips_weights,
+        seed=args.seed,
+        threads=args.threads,
+        checkpoint_every=args.checkpoint_every,
+        tune_threshold=not args.no_tune_threshold,
+    )
+    try:
+        summary = run_recipe(recipe, progress=not args.no_progress)
+    except (TrainingError, ExportError, DatasetError) as exc:
+        raise CliError(str(exc)) from None
+    models = summary["models"]
+    print(
+        f"default model ready: {models['consistency']['path']} (threshold {models['consistency']['threshold']:.3f}), "
+        f"teacher {models['edm']['path']}; install with: cp {models['consistency']['path']} {models['edm']['path']} radar_diffusion_ros/models/"
+    )
+    return 0

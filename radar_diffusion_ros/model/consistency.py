@@ -1,0 +1,111 @@
+"""Consistency distillation (Song et al. 2023, Algorithm 2) of an EDM teacher into a one-step model.
+
+The consistency function keeps EDM's network and input scaling but uses the boundary-condition
+parameterisation ``c_skip = sd^2 / ((s - s_min)^2 + sd^2)``, ``c_out = (s - s_min) sd / sqrt(s^2 + sd^2)``,
+so ``f(x, sigma_min) = x`` exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import nn
+
+from . import sampling
+from .edm import DiffusionConfig, EDMDenoiser, _as_batch, unwrap
+from .unet import UNet
+
+
+class ConsistencyFunction(nn.Module):
+    kind = "consistency"
+
+    def __init__(self, net: UNet, config: DiffusionConfig | None = None):
+        super().__init__()
+        self.net = net
+        self.config = config or DiffusionConfig()
+
+    def preconditioning(self, sigma: torch.Tensor):
+        sd, smin = self.config.sigma_data, self.config.sigma_min
+        c_skip = sd**2 / ((sigma - smin) ** 2 + sd**2)
+        c_out = (sigma - smin) * sd / (sigma**2 + sd**2).sqrt()
+        c_in = 1.0 / (sigma**2 + sd**2).sqrt()
+        c_noise = sigma.log() / 4.0
+        return c_skip, c_out, c_in, c_noise
+
+    def forward(self, x: torch.Tensor, sigma, rah: torch.Tensor) -> torch.Tensor:
+        sigma = _as_batch(sigma, x)
+        c_skip, c_out, c_in, c_noise = self.preconditioning(sigma)
+        view = (-1, 1, 1, 1)
+        f = self.net(torch.cat([c_in.reshape(view) * x, rah], dim=1), c_noise)
+        return c_skip.reshape(view) * x + c_out.reshape(view) * f
+
+
+@torch.no_grad()
+def heun_teacher_step(
+    teacher: EDMDenoiser, x: torch.Tensor, sigma: torch.Tensor, sigma_next: torch.Tensor, rah: torch.Tensor
+) -> torch.Tensor:
+    """One Heun step of the probability-flow ODE ``dx/ds = (x - D(x, s)) / s`` from ``sigma`` to ``sigma_next`` (> 0)."""
+    view = (-1, 1, 1, 1)
+    s, s_next = sigma.reshape(view), sigma_next.reshape(view)
+    d = (x - teacher(x, sigma, rah)) / s
+    x_euler = x + (s_next - s) * d
+    d_next = (x_euler - teacher(x_euler, sigma_next, rah)) / s_next
+    return x + (s_next - s) * (0.5 * d + 0.5 * d_next)
+
+
+def consistency_distillation_loss(
+    student: ConsistencyFunction,
+    target: ConsistencyFunction,
+    teacher: EDMDenoiser,
+    bev: torch.Tensor,
+    rah: torch.Tensor,
+    generator: torch.Generator,
+    num_scales: int = 40,
+    distance: Callable | None = None,
+    rank_slice: slice = slice(None),
+) -> tuple[torch.Tensor, dict]:
+    """``d(f_theta(x_{n+1}, s_{n+1}), f_target(x_hat_n, s_n))`` with ``x_hat_n`` one teacher Heun step back.
+
+    ``n`` is uniform on 1..N-1 over the ascending Karras grid of ``num_scales`` levels; ``distance``
+    maps two model-scale batches to per-sample distances (default: mean squared error, "L2").
+    """
+    cfg = unwrap(student).config
+    sigmas = torch.as_tensor(
+        sampling.consistency_discretisation(num_scales, cfg.sigma_min, cfg.sigma_max, cfg.rho), dtype=torch.float32
+    )
+    factor = 1 if rank_slice.step is None else rank_slice.step
+    global_shape = (bev.shape[0] * factor,) + tuple(bev.shape[1:])
+    n = torch.randint(0, num_scales - 1, (global_shape[0],), generator=generator)[rank_slice]
+    noise = torch.randn(global_shape, generator=generator)[rank_slice].to(bev.device)
+    sigma_next, sigma = sigmas[n + 1].to(bev.device), sigmas[n].to(bev.device)
+    x_next = bev + sigma_next.reshape(-1, 1, 1, 1) * noise
+    x_hat = heun_teacher_step(teacher, x_next, sigma_next, sigma, rah)
+    with torch.no_grad():
+        target_out = target(x_hat, sigma, rah)
+    out = student(x_next, sigma_next, rah)
+    if distance is None:
+        per_sample = ((out - target_out) ** 2).mean(dim=(1, 2, 3))
+    else:
+        per_sample = distance(out, target_out).reshape(-1)
+    loss = per_sample.mean()
+    return loss, {"distance": float(loss.detach())}
+
+
+@torch.no_grad()
+def consistency_sample_torch(
+    model: ConsistencyFunction, rah: torch.Tensor, num_steps: int = 1, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """One-step (or multistep, re-noising) sampling from ``x_T ~ N(0, sigma_max^2)``; model-scale BEV."""
+    cfg = model.config
+    shape = (rah.shape[0], 1) + tuple(rah.shape[2:])
+    x = torch.randn(shape, generator=generator).to(rah.device) * cfg.sigma_max
+    return sampling.consistency_sample(
+        lambda y, s: model(y, s, rah),
+        x,
+        num_steps,
+        lambda: torch.randn(shape, generator=generator).to(rah.device),
+        cfg.sigma_min,
+        cfg.sigma_max,
+        cfg.rho,
+    )

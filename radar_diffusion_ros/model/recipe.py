@@ -1,0 +1,188 @@
+"""The recipe of the shipped default model: EDM teacher (small preset) -> consistency distillation -> ONNX.
+
+Sized for a 2-core CPU (about 2-3 hours; ``estimate`` measures this machine). Every phase resumes
+from its checkpoint, so running the same command again after an interruption continues where it
+stopped; finished phases are skipped.
+
+    <out>/teacher/   checkpoint.pt, log.csv, loss.png, preview.png    (radar-diffusion train)
+    <out>/student/   the same for the distillation                    (radar-diffusion distill)
+    <out>/default_edm.onnx, <out>/default_cd.onnx, <out>/recipe.json
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+
+from .consistency import ConsistencyFunction, consistency_distillation_loss
+from .edm import DiffusionConfig, EDMDenoiser, edm_loss
+from .training import TrainConfig, TrainingError, dataset_identity, load_checkpoint, train
+from .unet import UNet, preset_config
+
+
+@dataclass
+class Recipe:
+    dataset: str
+    out: str
+    history_frames: int = 1
+    batch_size: int = 16
+    teacher_steps: int = 6000
+    teacher_lr: float = 2e-4
+    distill_steps: int = 2000
+    distill_lr: float = 2e-5
+    ema_decay: float = 0.999
+    num_scales: int = 40
+    target_ema: float = 0.95
+    lpips_weights: str | None = None
+    seed: int = 0
+    threads: int = 0
+    checkpoint_every: int = 250
+    tune_threshold: bool = True
+
+    def teacher_config(self) -> TrainConfig:
+        return TrainConfig(
+            mode="edm",
+            dataset=self.dataset,
+            out=str(Path(self.out) / "teacher"),
+            preset="small",
+            history_frames=self.history_frames,
+            steps=self.teacher_steps,
+            batch_size=self.batch_size,
+            lr=self.teacher_lr,
+            ema_decay=self.ema_decay,
+            seed=self.seed,
+            checkpoint_every=self.checkpoint_every,
+            lpips_weights=self.lpips_weights,
+            threads=self.threads,
+        )
+
+    def student_config(self) -> TrainConfig:
+        return TrainConfig(
+            mode="cd",
+            dataset=self.dataset,
+            out=str(Path(self.out) / "student"),
+            preset="small",
+            history_frames=self.history_frames,
+            steps=self.distill_steps,
+            batch_size=self.batch_size,
+            lr=self.distill_lr,
+            ema_decay=self.ema_decay,
+            seed=self.seed + 1,
+            checkpoint_every=self.checkpoint_every,
+            lpips_weights=self.lpips_weights,
+            threads=self.threads,
+            teacher=str(Path(self.out) / "teacher" / "checkpoint.pt"),
+            num_scales=self.num_scales,
+            target_ema=self.target_ema,
+        )
+
+
+def estimate_seconds(recipe: Recipe, shape: tuple[int, int], probes: int = 2) -> dict:
+    """Seconds per EDM and CD step of the small preset at this batch and image size, measured here."""
+    if recipe.threads:
+        torch.set_num_threads(recipe.threads)
+    h, w = shape
+    b = recipe.batch_size
+    net = UNet(preset_config("small", history_frames=recipe.history_frames, image_size=h))
+    teacher = EDMDenoiser(net, DiffusionConfig())
+    student = ConsistencyFunction(UNet(net.config), DiffusionConfig())
+    target = ConsistencyFunction(UNet(net.config), DiffusionConfig()).requires_grad_(False)
+    bev = torch.zeros(b, 1, h, w) - 1.0
+    rah = torch.zeros(b, recipe.history_frames, h, w)
+    g = torch.Generator().manual_seed(0)
+    timings = {}
+    for name, loss_fn, params in (
+        ("edm", lambda: edm_loss(teacher, bev, rah, g)[0], teacher.parameters()),
+        (
+            "cd",
+            lambda: consistency_distillation_loss(student, target, teacher, bev, rah, g, recipe.num_scales)[0],
+            student.parameters(),
+        ),
+    ):
+        optimizer = torch.optim.RAdam(params, lr=1e-6, foreach=True)
+        seconds = []
+        for _ in range(probes + 1):
+            start = time.perf_counter()
+            loss = loss_fn()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            seconds.append(time.perf_counter() - start)
+        timings[name] = min(seconds[1:])
+    return timings
+
+
+def _remaining(config: TrainConfig) -> int:
+    path = Path(config.out) / "checkpoint.pt"
+    if not path.exists():
+        return config.steps
+    try:
+        return max(0, config.steps - int(load_checkpoint(path)["step"]))
+    except TrainingError:
+        return config.steps
+
+
+def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
+    from .export import export_checkpoint
+
+    out = Path(recipe.out)
+    out.mkdir(parents=True, exist_ok=True)
+    identity = dataset_identity(recipe.dataset)
+    teacher_cfg, student_cfg = recipe.teacher_config(), recipe.student_config()
+    shape = (identity["grid"]["num_range_bins"], identity["grid"]["num_azimuth_bins"])
+    per_step = estimate_seconds(recipe, shape)
+    left_teacher, left_student = _remaining(teacher_cfg), _remaining(student_cfg)
+    eta_s = left_teacher * per_step["edm"] * 1.05 + left_student * per_step["cd"] * 1.05
+    log(
+        f"default model recipe: {identity['frames']} training frames of {shape[0]}x{shape[1]}, batch {recipe.batch_size}; "
+        f"teacher {left_teacher} of {recipe.teacher_steps} steps left (~{per_step['edm']:.2f} s/step), "
+        f"distillation {left_student} of {recipe.distill_steps} left (~{per_step['cd']:.2f} s/step); "
+        f"estimated time on this machine: {eta_s / 3600:.1f} h"
+    )
+    started = time.time()
+    teacher_summary = train(teacher_cfg, progress=progress)
+    student_summary = train(student_cfg, progress=progress)
+    edm_path, cd_path = out / "default_edm.onnx", out / "default_cd.onnx"
+    edm_meta = export_checkpoint(Path(teacher_cfg.out) / "checkpoint.pt", edm_path)
+    cd_meta = export_checkpoint(Path(student_cfg.out) / "checkpoint.pt", cd_path)
+    tuning = {}
+    if recipe.tune_threshold:
+        from .threshold import tune_threshold
+
+        threads = recipe.threads or torch.get_num_threads()
+        tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=200, threads=threads)
+        cd_meta = export_checkpoint(
+            Path(student_cfg.out) / "checkpoint.pt", cd_path, threshold=tuning["consistency"]["threshold"]
+        )
+        tuning["edm"] = tune_threshold(edm_path, recipe.dataset, frames=24, threads=threads)
+        edm_meta = export_checkpoint(
+            Path(teacher_cfg.out) / "checkpoint.pt", edm_path, threshold=tuning["edm"]["threshold"]
+        )
+    summary = {
+        "recipe": asdict(recipe),
+        "dataset": {k: identity[k] for k in ("path", "sha256", "frames")},
+        "teacher": teacher_summary,
+        "student": student_summary,
+        "models": {
+            "edm": {
+                "path": str(edm_path),
+                "threshold": edm_meta["threshold"],
+                "parity": edm_meta["parity_max_abs_error"],
+            },
+            "consistency": {
+                "path": str(cd_path),
+                "threshold": cd_meta["threshold"],
+                "parity": cd_meta["parity_max_abs_error"],
+            },
+        },
+        "threshold_tuning": {
+            k: {kk: v[kk] for kk in ("threshold", "f_score", "chamfer_m", "frames")} for k, v in tuning.items()
+        },
+        "wall_s_this_run": round(time.time() - started, 1),
+    }
+    (out / "recipe.json").write_text(json.dumps(summary, indent=2))
+    return summary
