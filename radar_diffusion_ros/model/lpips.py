@@ -4,7 +4,8 @@ Nothing is downloaded: the backbone and linear-layer weights come from a torch s
 as the ``lpips`` package's ``LPIPS(net="alex" | "vgg")`` module (keys ``scaling_layer.*``,
 ``net.sliceK.<index>.weight/bias``, ``linK.model.1.weight``). On a machine with internet,
 ``torch.save(lpips.LPIPS(net="alex").state_dict(), "lpips_alex.pth")`` writes such a file. The
-backbone type is read from the file. Grey BEV images are repeated to three channels.
+backbone type is read from the file. Grey BEV images are repeated to three channels; images
+smaller than 64 pixels are upsampled bilinearly first.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ class LPIPSError(ValueError):
     """An LPIPS weight file that is missing, unreadable or of an unknown layout."""
 
 
-# (kind, out channels) per torchvision ``features`` index; "M" = max pool.
+# torchvision ``features`` layers: (index, "conv", in, out, kernel, stride, padding) or (index, "pool").
 _ALEX = [
     (0, "conv", 3, 64, 11, 4, 2),
     (2, "pool"),
@@ -33,6 +34,7 @@ _ALEX = [
 _ALEX_SLICES = [(0, 2), (2, 5), (5, 8), (8, 10), (10, 12)]
 _VGG_CFG = [64, 64, "M", 128, 128, "M", 256, 256, 256, "M", 512, 512, 512, "M", 512, 512, 512]
 _VGG_SLICES = [(0, 4), (4, 9), (9, 16), (16, 23), (23, 30)]
+MIN_SIZE = 64
 CHANNELS = {"alex": (64, 192, 384, 256, 256), "vgg": (64, 128, 256, 512, 512)}
 
 
@@ -115,6 +117,10 @@ class LPIPS(nn.Module):
     def forward(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         if a.shape[1] == 1:
             a, b = a.expand(-1, 3, -1, -1), b.expand(-1, 3, -1, -1)
+        if min(a.shape[-2:]) < MIN_SIZE:  # the backbones need some extent; upsample small images
+            scale = MIN_SIZE / min(a.shape[-2:])
+            a = nn.functional.interpolate(a, scale_factor=scale, mode="bilinear", align_corners=False)
+            b = nn.functional.interpolate(b, scale_factor=scale, mode="bilinear", align_corners=False)
         fa, fb = self.net(self.scaling_layer(a)), self.net(self.scaling_layer(b))
         total = 0.0
         for k, (xa, xb) in enumerate(zip(fa, fb, strict=True)):
