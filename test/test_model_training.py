@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import subprocess
@@ -17,6 +18,7 @@ from radar_diffusion_ros.data.dataset import torch_dataset
 from radar_diffusion_ros.model.consistency import consistency_distillation_loss
 from radar_diffusion_ros.model.edm import EDMDenoiser, bev_to_model, edm_loss, rah_to_model
 from radar_diffusion_ros.model.lpips import LPIPS
+from radar_diffusion_ros.model.runner import read_metadata
 from radar_diffusion_ros.model.training import (
     TrainConfig,
     Trainer,
@@ -408,3 +410,36 @@ def test_two_process_gloo_ddp_matches_a_single_process(workdir, tmp_path):
     print(f"\nlargest weight change {moved:.3e}; largest DDP vs single-process difference {worst:.3e}")
     assert moved > 1e-3  # the steps did move the weights (with RAdam's first steps, by lr * gradient)
     assert worst < 1e-4 * moved
+
+
+def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
+    out = tmp_path / "default"
+    args = [
+        "train-default",
+        "--dataset",
+        str(workdir / "ds"),
+        "--out",
+        str(out),
+        "--teacher-steps",
+        "20",
+        "--distill-steps",
+        "6",
+        "--batch-size",
+        "8",
+        "--checkpoint-every",
+        "10",
+        "--no-progress",
+    ]
+    assert cli_main(args) == 0
+    printed = capsys.readouterr().out
+    assert "estimated time on this machine" in printed and "install with: cp" in printed
+    summary = json.loads((out / "recipe.json").read_text())
+    assert summary["teacher"]["step"] == 20 and summary["student"]["step"] == 6
+    cd, edm = read_metadata(out / "default_cd.onnx"), read_metadata(out / "default_edm.onnx")
+    assert cd.kind == "consistency" and edm.kind == "edm" and cd.preset == edm.preset == "small"
+    assert cd.threshold == summary["threshold_tuning"]["consistency"]["threshold"]
+    assert cd.raw["teacher"]["step"] == 20 and cd.raw["steps"] == 6 and cd.raw["training"]["frames"] == 48
+    # Running it again finds both phases complete and only re-exports.
+    assert cli_main(args) == 0
+    printed = capsys.readouterr().out
+    assert "teacher 0 of 20 steps left" in printed and "up to date" in printed

@@ -20,6 +20,7 @@ import torch
 
 from .consistency import ConsistencyFunction, consistency_distillation_loss
 from .edm import DiffusionConfig, EDMDenoiser, edm_loss
+from .lpips import file_sha256
 from .training import TrainConfig, TrainingError, dataset_identity, load_checkpoint, train
 from .unet import UNet, preset_config
 
@@ -147,21 +148,29 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
     teacher_summary = train(teacher_cfg, progress=progress)
     student_summary = train(student_cfg, progress=progress)
     edm_path, cd_path = out / "default_edm.onnx", out / "default_cd.onnx"
-    edm_meta = export_checkpoint(Path(teacher_cfg.out) / "checkpoint.pt", edm_path)
-    cd_meta = export_checkpoint(Path(student_cfg.out) / "checkpoint.pt", cd_path)
+    teacher_ckpt, student_ckpt = Path(teacher_cfg.out) / "checkpoint.pt", Path(student_cfg.out) / "checkpoint.pt"
+    sources = {
+        "teacher_checkpoint_sha256": file_sha256(teacher_ckpt),
+        "student_checkpoint_sha256": file_sha256(student_ckpt),
+    }
+    previous = out / "recipe.json"
+    if edm_path.exists() and cd_path.exists() and previous.exists():
+        summary = json.loads(previous.read_text())
+        if summary.get("sources") == sources and summary.get("recipe") == asdict(recipe):
+            log(f"{cd_path} and {edm_path} are up to date with the checkpoints")
+            return summary
+    # Export with the paper's threshold, tune it on training frames, export again with the tuned one.
+    edm_meta = export_checkpoint(teacher_ckpt, edm_path)
+    cd_meta = export_checkpoint(student_ckpt, cd_path)
     tuning = {}
     if recipe.tune_threshold:
         from .threshold import tune_threshold
 
         threads = recipe.threads or torch.get_num_threads()
         tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=200, threads=threads)
-        cd_meta = export_checkpoint(
-            Path(student_cfg.out) / "checkpoint.pt", cd_path, threshold=tuning["consistency"]["threshold"]
-        )
+        cd_meta = export_checkpoint(student_ckpt, cd_path, threshold=tuning["consistency"]["threshold"])
         tuning["edm"] = tune_threshold(edm_path, recipe.dataset, frames=24, threads=threads)
-        edm_meta = export_checkpoint(
-            Path(teacher_cfg.out) / "checkpoint.pt", edm_path, threshold=tuning["edm"]["threshold"]
-        )
+        edm_meta = export_checkpoint(teacher_ckpt, edm_path, threshold=tuning["edm"]["threshold"])
     summary = {
         "recipe": asdict(recipe),
         "dataset": {k: identity[k] for k in ("path", "sha256", "frames")},
@@ -182,6 +191,7 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
         "threshold_tuning": {
             k: {kk: v[kk] for kk in ("threshold", "f_score", "chamfer_m", "frames")} for k, v in tuning.items()
         },
+        "sources": sources,
         "wall_s_this_run": round(time.time() - started, 1),
     }
     (out / "recipe.json").write_text(json.dumps(summary, indent=2))

@@ -702,11 +702,16 @@ class Trainer:
                     print(f"interrupted: checkpoint saved at step {self.step} in {self.checkpoint_path}", flush=True)
             raise
         bar.close()
+        if self.step == start_step:  # nothing left to do: keep the checkpoint and outputs as they are
+            return self._summary()
         self.save_checkpoint()
         if self.dist.is_main:
             plot_loss(self.log_path, self.out / "loss.png", self._title())
             if cfg.preview:
                 write_preview(self.ema, cfg.dataset, cfg.history_frames, self.out / "preview.png", cfg.seed)
+        return self._summary()
+
+    def _summary(self) -> dict:
         return {
             "step": self.step,
             "checkpoint": str(self.checkpoint_path),
