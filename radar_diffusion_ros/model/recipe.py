@@ -31,9 +31,9 @@ class Recipe:
     out: str
     history_frames: int = 1
     batch_size: int = 16
-    teacher_steps: int = 6000
+    teacher_steps: int = 7000
     teacher_lr: float = 2e-4
-    distill_steps: int = 2000
+    distill_steps: int = 1500
     distill_lr: float = 2e-5
     ema_decay: float = 0.999
     num_scales: int = 40

@@ -22,7 +22,9 @@ import json
 import math
 import os
 import random
+import signal
 import subprocess
+import threading
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -516,11 +518,12 @@ class Trainer:
             model_dict["target"] = self.target.net.state_dict()
         return model_dict
 
-    def save_checkpoint(self) -> None:
+    def save_checkpoint(self, barrier: bool = True) -> None:
         if self.dist.is_main:
             self.out.mkdir(parents=True, exist_ok=True)
             _atomic_save(self._checkpoint(), self.checkpoint_path)
-        _barrier(self.dist)
+        if barrier:
+            _barrier(self.dist)
 
     def _resume_or_start(self) -> None:
         cfg = self.config
@@ -697,7 +700,8 @@ class Trainer:
         except KeyboardInterrupt:
             bar.close()
             if self.step > start_step:
-                self.save_checkpoint()
+                # No barrier: the other processes may be gone already; every process holds the same state.
+                self.save_checkpoint(barrier=False)
                 if self.dist.is_main:
                     print(f"interrupted: checkpoint saved at step {self.step} in {self.checkpoint_path}", flush=True)
             raise
@@ -740,12 +744,26 @@ class Trainer:
             stream.write(",".join(str(v) for v in row) + "\n")
 
 
+def _sigterm_as_interrupt():
+    """Let SIGTERM (e.g. ``kill`` of a background run) save a checkpoint like Ctrl-C does."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, handler)
+
+
 def train(config: TrainConfig, progress: bool = True) -> dict:
     """Run a training (EDM or CD) to ``config.steps``; resumes from ``out/checkpoint.pt`` when present."""
     info = init_distributed(config.device)
+    previous = _sigterm_as_interrupt()
     try:
         return Trainer(config, info, progress).run()
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
         if info.initialised:
             import torch.distributed as dist
 
