@@ -64,9 +64,7 @@ class PolarGrid:
         a = self.azimuth_centers_rad()[None, :]
         return r * np.cos(a), r * np.sin(a)
 
-    def polar_to_pixels(
-        self, range_m: np.ndarray, azimuth_rad: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def polar_to_pixels(self, range_m: np.ndarray, azimuth_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Row and column indices of polar coordinates, and the mask of those inside the grid."""
         range_m = np.asarray(range_m, dtype=np.float64)
         azimuth_rad = np.asarray(azimuth_rad, dtype=np.float64)
@@ -114,9 +112,7 @@ class PolarGrid:
         points[:, 3] = image[rows, cols]
         return points
 
-    def to_cartesian(
-        self, image: np.ndarray, resolution_m: float = 0.05
-    ) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    def to_cartesian(self, image: np.ndarray, resolution_m: float = 0.05) -> tuple[np.ndarray, tuple[float, float, float, float]]:
         """Nearest-pixel resampling of a polar image onto a bird's-eye raster for display.
 
         The raster's rows run along x (forward) from far to near and its columns along y from the

@@ -14,25 +14,13 @@ import sys
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("radar_diffusion_ros.cli.demo", "run the main job on this machine and print a summary"),
-    "heatmap": (
-        "radar_diffusion_ros.cli.heatmap",
-        "ADC frame (.bin or .npy) -> RAH .npy, PNG and optional OS-CFAR points",
-    ),
-    "benchmark-dsp": (
-        "radar_diffusion_ros.cli.benchmark_dsp",
-        "time the RAH front end against the reference numpy chain",
-    ),
+    "heatmap": ("radar_diffusion_ros.cli.heatmap", "ADC frame (.bin or .npy) -> RAH .npy, PNG and optional OS-CFAR points"),
+    "benchmark-dsp": ("radar_diffusion_ros.cli.benchmark_dsp", "time the RAH front end against the reference numpy chain"),
     "train": ("radar_diffusion_ros.cli.train", "train the EDM teacher on a prepared (RAH, BEV) dataset"),
     "distill": ("radar_diffusion_ros.cli.distill", "distil an EDM teacher into a one-step consistency model"),
     "export": ("radar_diffusion_ros.cli.export", "training checkpoint -> ONNX model with the node's metadata"),
-    "train-default": (
-        "radar_diffusion_ros.cli.train_default",
-        "reproduce the shipped default model (teacher, distillation, export)",
-    ),
-    "benchmark-model": (
-        "radar_diffusion_ros.cli.benchmark_model",
-        "time one model inference: onnxruntime vs torch, small and paper presets",
-    ),
+    "train-default": ("radar_diffusion_ros.cli.train_default", "reproduce the default model: teacher, distillation, export"),
+    "benchmark-model": ("radar_diffusion_ros.cli.benchmark_model", "time one model inference: onnxruntime vs torch"),
 }
 
 

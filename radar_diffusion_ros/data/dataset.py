@@ -103,16 +103,7 @@ class DatasetWriter:
         self.root.mkdir(parents=True, exist_ok=True)
         self._buffers: dict[str, dict[str, list]] = {}
 
-    def add(
-        self,
-        split: str,
-        sequence: int,
-        frame: int,
-        stamp_s: float,
-        rah: np.ndarray,
-        bev: np.ndarray,
-        lidar_xyz: np.ndarray,
-    ) -> None:
+    def add(self, split: str, sequence: int, frame: int, stamp_s: float, rah: np.ndarray, bev: np.ndarray, lidar_xyz: np.ndarray) -> None:
         if split not in SPLITS:
             raise DatasetError(f"split must be one of {SPLITS}, got {split!r}")
         shape = self.meta.grid.shape

@@ -56,9 +56,7 @@ def _xy(points: np.ndarray) -> np.ndarray:
     return points[:, :2]
 
 
-def frame_metrics(
-    predicted: np.ndarray, ground_truth: np.ndarray, threshold_m: float = F_SCORE_THRESHOLD_M
-) -> FrameMetrics:
+def frame_metrics(predicted: np.ndarray, ground_truth: np.ndarray, threshold_m: float = F_SCORE_THRESHOLD_M) -> FrameMetrics:
     """Metrics of one frame; only x and y of each point are used."""
     pred, gt = _xy(predicted), _xy(ground_truth)
     n_pred, n_gt = len(pred), len(gt)

@@ -37,14 +37,7 @@ class OSCFARParams:
     max_detections: int = 4096
 
     def __post_init__(self) -> None:
-        ints = (
-            "rd_training_cells",
-            "rd_guard_cells",
-            "az_training_cells",
-            "az_guard_cells",
-            "angle_fft_size",
-            "max_detections",
-        )
+        ints = ("rd_training_cells", "rd_guard_cells", "az_training_cells", "az_guard_cells", "angle_fft_size", "max_detections")
         for name in ints:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < 0:
@@ -84,10 +77,9 @@ class OSCFARDetector:
         m = np.arange(p.angle_fft_size) - p.angle_fft_size // 2
         sines = 2.0 * m / (p.angle_fft_size * scale)
         self.angle_sines = sines
-        self.angle_valid = (
-            np.abs(sines)
-            <= np.sin(min(abs(builder.grid.azimuth_min_rad), abs(builder.grid.azimuth_max_rad), np.pi / 2)) + 1e-9
-        )
+        self.angle_valid = np.abs(sines) <= np.sin(
+            min(abs(builder.grid.azimuth_min_rad), abs(builder.grid.azimuth_max_rad), np.pi / 2)
+        ) + 1e-9
         positions = builder.config.antenna.virtual_positions
         self.steering = np.exp(-1j * np.pi * scale * np.outer(positions[:, 0], sines)).astype(np.complex64)
         rows = positions[:, 1]
@@ -120,12 +112,7 @@ class OSCFARDetector:
         n, m = magnitudes.shape
         pad = half + p.az_guard_cells
         padded = np.pad(magnitudes, ((0, 0), (pad, pad)))
-        offsets = np.concatenate(
-            [
-                np.arange(-p.az_guard_cells - half, -p.az_guard_cells),
-                np.arange(p.az_guard_cells + 1, p.az_guard_cells + half + 1),
-            ]
-        )
+        offsets = np.concatenate([np.arange(-p.az_guard_cells - half, -p.az_guard_cells), np.arange(p.az_guard_cells + 1, p.az_guard_cells + half + 1)])
         training = padded[:, pad + np.arange(m)[:, None] + offsets[None, :]]  # [N, M, 2 * half]
         order = min(int(p.az_order_fraction * p.az_training_cells), p.az_training_cells - 1)
         noise = np.partition(training, order, axis=-1)[..., order]

@@ -112,14 +112,13 @@ class Waveform:
                 "ramp_end_time",
                 src,
             )
-        if (
-            self.num_rx * self.num_tx * self.num_chirps_per_frame * self.num_adc_samples_per_chirp * 2
-            > MAX_SAMPLES_PER_FRAME
-        ):
+        if self.num_rx * self.num_tx * self.num_chirps_per_frame * self.num_adc_samples_per_chirp * 2 > MAX_SAMPLES_PER_FRAME:
             raise RadarConfigError("frame larger than 64 M int16 samples", "num_chirps_per_frame", src)
         if self.tx_order:
             if len(self.tx_order) != self.num_tx:
-                raise RadarConfigError(f"has {len(self.tx_order)} entries but num_tx is {self.num_tx}", "tx_order", src)
+                raise RadarConfigError(
+                    f"has {len(self.tx_order)} entries but num_tx is {self.num_tx}", "tx_order", src
+                )
             if len(set(self.tx_order)) != len(self.tx_order) or not all(0 <= t < MAX_ANTENNAS for t in self.tx_order):
                 raise RadarConfigError(f"must list distinct transmitters, got {list(self.tx_order)}", "tx_order", src)
 
@@ -131,9 +130,7 @@ class Waveform:
     @property
     def center_frequency_hz(self) -> float:
         """Carrier frequency at the middle of the sampled part of the chirp."""
-        return self.start_frequency_hz + self.frequency_slope_hz_per_s * (
-            self.adc_start_time_s + self.sampling_time_s / 2
-        )
+        return self.start_frequency_hz + self.frequency_slope_hz_per_s * (self.adc_start_time_s + self.sampling_time_s / 2)
 
     @property
     def wavelength_m(self) -> float:
@@ -381,10 +378,7 @@ class AntennaLayout:
                 if len(tokens) != 3:
                     raise RadarConfigError(f"line {line_no}: expected '{key} <index> <azimuth> <elevation>'", key, path)
                 index = _parse_number(tokens[0], f"{key} index", path, integer=True)
-                position = (
-                    _parse_number(tokens[1], f"{key} azimuth", path),
-                    _parse_number(tokens[2], f"{key} elevation", path),
-                )
+                position = (_parse_number(tokens[1], f"{key} azimuth", path), _parse_number(tokens[2], f"{key} elevation", path))
                 table = rx if key == "rx" else tx
                 if index in table:
                     raise RadarConfigError(f"line {line_no}: index {index} given twice", key, path)
@@ -472,11 +466,7 @@ class CouplingCalibration:
         num_rx = _parse_number(fields["num_rx"], "num_rx", path, integer=True)
         num_bins = _parse_number(fields["num_range_bins"], "num_range_bins", path, integer=True)
         num_doppler = _parse_number(fields["num_doppler_bins"], "num_doppler_bins", path, integer=True)
-        for name, value, upper in (
-            ("num_tx", num_tx, MAX_ANTENNAS),
-            ("num_rx", num_rx, MAX_ANTENNAS),
-            ("num_range_bins", num_bins, MAX_SAMPLES_PER_CHIRP),
-        ):
+        for name, value, upper in (("num_tx", num_tx, MAX_ANTENNAS), ("num_rx", num_rx, MAX_ANTENNAS), ("num_range_bins", num_bins, MAX_SAMPLES_PER_CHIRP)):
             _positive(value, name, path, integer=True, upper=upper)
         tokens = [t for t in re.split(r"[,\s]+", fields["data"]) if t]
         expected = 2 * num_tx * num_rx * num_bins
@@ -554,11 +544,7 @@ class RadarConfig:
         if coupling is False or coupling is None:
             cp = None
         elif coupling is True:
-            cp = (
-                CouplingCalibration.coloradar_default()
-                if wf.num_chirps_per_frame == 128 and wf.num_tx == 3 and wf.num_rx == 4
-                else None
-            )
+            cp = CouplingCalibration.coloradar_default() if wf.num_chirps_per_frame == 128 and wf.num_tx == 3 and wf.num_rx == 4 else None
         else:
             cp = CouplingCalibration.from_coloradar_file(coupling)
         return cls(waveform=wf, antenna=ant, coupling=cp)
@@ -683,12 +669,7 @@ class TiMmwaveConfig:
             if index not in chirp_by_index:
                 raise RadarConfigError(f"frameCfg uses chirp {index}, which no chirpCfg defines", "chirpCfg", src)
             chirp = chirp_by_index[index]
-            for position, name in (
-                (3, "startFreqVar"),
-                (4, "freqSlopeVar"),
-                (5, "idleTimeVar"),
-                (6, "adcStartTimeVar"),
-            ):
+            for position, name in ((3, "startFreqVar"), (4, "freqSlopeVar"), (5, "idleTimeVar"), (6, "adcStartTimeVar")):
                 if self._number(chirp, position, name) != 0:
                     raise RadarConfigError(
                         f"line {chirp.line_no}: per-chirp {name} is not supported (must be 0)", "chirpCfg", src
@@ -702,16 +683,12 @@ class TiMmwaveConfig:
                 )
             if not mask & tx_mask:
                 raise RadarConfigError(
-                    f"line {chirp.line_no}: txEnableMask {mask} uses a transmitter disabled by channelCfg",
-                    "chirpCfg",
-                    src,
+                    f"line {chirp.line_no}: txEnableMask {mask} uses a transmitter disabled by channelCfg", "chirpCfg", src
                 )
             tx_order.append(mask.bit_length() - 1)
             profile_ids.add(self._number(chirp, 2, "profileId", integer=True))
         if len(set(tx_order)) != len(tx_order):
-            raise RadarConfigError(
-                f"transmitter order {tx_order} repeats a transmitter within one loop", "chirpCfg", src
-            )
+            raise RadarConfigError(f"transmitter order {tx_order} repeats a transmitter within one loop", "chirpCfg", src)
         if len(tx_order) != bin(tx_mask).count("1"):
             raise RadarConfigError(
                 f"frame fires {len(tx_order)} transmitters per loop but channelCfg enables {bin(tx_mask).count('1')}",
@@ -719,9 +696,7 @@ class TiMmwaveConfig:
                 src,
             )
         if len(profile_ids) != 1:
-            raise RadarConfigError(
-                f"chirps use several profiles {sorted(profile_ids)}; one is supported", "chirpCfg", src
-            )
+            raise RadarConfigError(f"chirps use several profiles {sorted(profile_ids)}; one is supported", "chirpCfg", src)
         profile_id = profile_ids.pop()
         if profile_id not in profiles:
             raise RadarConfigError(f"chirps use profile {profile_id}, which no profileCfg defines", "profileCfg", src)

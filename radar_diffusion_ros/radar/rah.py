@@ -81,9 +81,7 @@ class RAHParams:
             if not isinstance(value, (int, np.integer)) or not 1 <= value <= 8192:
                 raise RAHParamsError(f"{name} must be an integer in [1, 8192], got {value!r}")
         if not isinstance(self.angle_fft_size, (int, np.integer)) or not 0 <= self.angle_fft_size <= 4096:
-            raise RAHParamsError(
-                f"angle_fft_size must be 0 (exact beam) or an FFT size <= 4096, got {self.angle_fft_size!r}"
-            )
+            raise RAHParamsError(f"angle_fft_size must be 0 (exact beam) or an FFT size <= 4096, got {self.angle_fft_size!r}")
         for name in ("crop_low_fraction", "crop_high_fraction"):
             value = getattr(self, name)
             if not 0.0 <= value < 0.5:
@@ -114,13 +112,9 @@ class RAHBuilder:
         p = self.params
         num_tx, num_rx, num_chirps, num_samples = wf.cube_shape
         if p.range_fft_size < num_samples:
-            raise RAHParamsError(
-                f"range_fft_size {p.range_fft_size} is smaller than the {num_samples} samples per chirp"
-            )
+            raise RAHParamsError(f"range_fft_size {p.range_fft_size} is smaller than the {num_samples} samples per chirp")
         if p.tdm_compensation and p.doppler_fft_size < num_chirps:
-            raise RAHParamsError(
-                f"doppler_fft_size {p.doppler_fft_size} is smaller than the {num_chirps} chirps per frame"
-            )
+            raise RAHParamsError(f"doppler_fft_size {p.doppler_fft_size} is smaller than the {num_chirps} chirps per frame")
         self.window = range_window(p.window, num_samples)
 
         # Range bins: FFT bin k is at k * bin_width_m; keep those needed for the grid's rows.

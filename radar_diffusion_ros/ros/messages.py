@@ -33,9 +33,7 @@ def stamp_to_seconds(stamp: Time) -> float:
 
 
 def xyzi_fields() -> list[PointField]:
-    return [
-        PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, name in enumerate(XYZI_FIELDS)
-    ]
+    return [PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, name in enumerate(XYZI_FIELDS)]
 
 
 def points_to_cloud(points: np.ndarray, header: Header) -> PointCloud2:
