@@ -19,7 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("radar_diffusion_ros.cli.train", "train the EDM teacher on a prepared (RAH, BEV) dataset"),
     "distill": ("radar_diffusion_ros.cli.distill", "distil an EDM teacher into a one-step consistency model"),
     "export": ("radar_diffusion_ros.cli.export", "training checkpoint -> ONNX model with the node's metadata"),
-    "train-default": ("radar_diffusion_ros.cli.train_default", "reproduce the default model: teacher, distillation, export"),
+    "train-default": ("radar_diffusion_ros.cli.train_default", "teacher, distillation and export of the default model"),
     "benchmark-model": ("radar_diffusion_ros.cli.benchmark_model", "time one model inference: onnxruntime vs torch"),
 }
 
