@@ -46,6 +46,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.evaluate",
         "paper Table I metrics (OS-CFAR, EDM, CD) and Chamfer CDFs on a dataset or bag",
     ),
+    "train": ("radar_diffusion_ros.cli.train", "train the EDM teacher on a prepared (RAH, BEV) dataset"),
+    "distill": ("radar_diffusion_ros.cli.distill", "distil an EDM teacher into a one-step consistency model"),
+    "export": ("radar_diffusion_ros.cli.export", "training checkpoint -> ONNX model with the node's metadata"),
+    "train-default": ("radar_diffusion_ros.cli.train_default", "teacher, distillation and export of the default model"),
+    "benchmark-model": ("radar_diffusion_ros.cli.benchmark_model", "time one model inference: onnxruntime vs torch"),
 }
 
 
