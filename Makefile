@@ -26,7 +26,9 @@ lint: setup
 	$(VENV)/bin/ruff format --check radar_diffusion_ros test launch scripts
 
 benchmark: setup
+	$(VENV)/bin/radar-diffusion benchmark-dsp --out $(OUT)/benchmark/dsp.md
 	$(VENV)/bin/radar-diffusion benchmark --out $(OUT)/benchmark
+	$(VENV)/bin/radar-diffusion benchmark-node --out $(OUT)/benchmark
 
 clean:
 	rm -rf $(OUT) build *.egg-info .pytest_cache

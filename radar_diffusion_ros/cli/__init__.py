@@ -42,6 +42,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.soak",
         "10,000 frames through the running node: memory growth, crashes, lost frames",
     ),
+    "benchmark": (
+        "radar_diffusion_ros.cli.benchmark",
+        "per-stage pipeline latency (default model and paper preset) with ratios, as Markdown",
+    ),
     "evaluate": (
         "radar_diffusion_ros.cli.evaluate",
         "paper Table I metrics (OS-CFAR, EDM, CD) and Chamfer CDFs on a dataset or bag",

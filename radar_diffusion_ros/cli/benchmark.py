@@ -1,0 +1,202 @@
+"""``radar-diffusion benchmark``: per-stage latency of the whole pipeline, with ratios, as Markdown.
+
+Stages decode, RAH, inference, points, publish (p50 / p95) for the default model and for the
+``paper`` preset (random weights: timing does not depend on them), measured in one run on the
+same simulated frames; then the ratios onnxruntime vs torch eager, one-step vs multistep (2 and
+4 consistency steps, Heun-40 teacher) and our RAH vs the reference numpy chain.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import CliError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--frames", type=int, default=60, help="timed frames per configuration (default 60)")
+    parser.add_argument("--paper-frames", type=int, default=8, help="timed frames with the paper preset (default 8)")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--model", type=Path, help="the default model (default: packaged)")
+    parser.add_argument("--out", type=Path, default=Path("out/benchmark"), help="directory for benchmark.md")
+
+
+def stats_ms(values) -> tuple[float, float]:
+    values = np.asarray(values) * 1e3
+    return float(np.percentile(values, 50)), float(np.percentile(values, 95))
+
+
+def time_pipeline(pipeline, frames, count, publish, warmup: int = 3) -> dict[str, list[float]]:
+    from std_msgs.msg import Header
+
+    from ..ros.messages import points_to_cloud, seconds_to_stamp
+
+    stages: dict[str, list[float]] = {k: [] for k in ("decode", "rah", "inference", "points", "publish", "total")}
+    for i in range(warmup + count):
+        start = time.perf_counter()
+        output = pipeline.process_samples(frames[i % len(frames)], stamp_s=time.time())
+        t = time.perf_counter()
+        publish(points_to_cloud(output.points, Header(stamp=seconds_to_stamp(output.stamp_s), frame_id="radar")))
+        publish_s = time.perf_counter() - t
+        total = time.perf_counter() - start
+        if i >= warmup:
+            for key, value in output.timings_s.items():
+                stages[key].append(value)
+            stages["publish"].append(publish_s)
+            stages["total"].append(total)
+    return stages
+
+
+def run(args: argparse.Namespace) -> int:
+    import rclpy
+    import torch
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import PointCloud2
+
+    from .. import resources
+    from ..model.benchmark import _random_model
+    from ..model.export import build_metadata, export_model
+    from ..model.runner import ConsistencyRunner, ModelError
+    from ..pipeline import PipelineSettings, RadarPipeline
+    from ..radar.adc import samples_to_cube
+    from ..radar.config import RadarConfig
+    from ..radar.reference import reference_rah
+    from .soak import simulated_frames
+
+    torch.set_num_threads(args.threads)
+    config = RadarConfig.coloradar()
+    print("simulating frames ...", flush=True)
+    frames = simulated_frames(10, seed=9)
+    model_path = args.model or resources.DEFAULT_MODEL
+    try:
+        default_runner = ConsistencyRunner(model_path, threads=args.threads)
+    except ModelError as exc:
+        raise CliError(f"model: {exc}") from None
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("benchmark_publisher", context=context)
+    publisher = node.create_publisher(
+        PointCloud2, "/radar/benchmark_points", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    node.create_subscription(
+        PointCloud2,
+        "/radar/benchmark_points",
+        lambda m: None,
+        QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE),
+    )
+    results = {}
+    ratios = {}
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            paper = _random_model("paper", "consistency", 1)
+            paper_path = Path(tmp) / "paper_cd.onnx"
+            print("exporting the paper preset (random weights) ...", flush=True)
+            export_model(
+                paper,
+                paper_path,
+                build_metadata(paper, default_runner.metadata.grid, rah_params=default_runner.metadata.rah_params),
+                check=False,
+            )
+            paper_runner = ConsistencyRunner(paper_path, threads=args.threads)
+            for name, runner, count in (
+                ("default (small) model", default_runner, args.frames),
+                ("paper preset", paper_runner, args.paper_frames),
+            ):
+                print(f"timing the pipeline with the {name} ...", flush=True)
+                pipeline = RadarPipeline(runner, config)
+                results[name] = time_pipeline(pipeline, frames, count, publisher.publish)
+            for steps in (2, 4):
+                pipeline = RadarPipeline(default_runner, config)
+                pipeline.update_settings(PipelineSettings(threshold=default_runner.metadata.threshold, num_steps=steps))
+                results[f"default model, {steps} consistency steps"] = time_pipeline(
+                    pipeline, frames, max(10, args.frames // 4), publisher.publish
+                )
+            pipeline = RadarPipeline(default_runner, config)
+            pipeline.update_settings(PipelineSettings(threshold=default_runner.metadata.threshold, num_samples=4))
+            results["default model, K = 4 samples in one batch"] = time_pipeline(
+                pipeline, frames, max(10, args.frames // 4), publisher.publish
+            )
+
+            # onnxruntime vs torch eager on the same architecture, one network call.
+            h, w = default_runner.metadata.grid.shape
+            x, sigma, cond = torch.randn(1, 1, h, w) * 80, torch.full((1,), 80.0), torch.zeros(1, 1, h, w)
+            rah = np.zeros((1, h, w), np.float32)
+            for preset, runner, count in (("small", default_runner, 30), ("paper", paper_runner, 4)):
+                model = _random_model(preset, "consistency", 1)
+                torch_times, ort_times = [], []
+                with torch.no_grad():
+                    model(x, sigma, cond)
+                    for _ in range(count):
+                        t = time.perf_counter()
+                        model(x, sigma, cond)
+                        torch_times.append(time.perf_counter() - t)
+                for _ in range(count):
+                    t = time.perf_counter()
+                    runner.predict(rah)
+                    ort_times.append(time.perf_counter() - t)
+                ratios[f"{preset}: torch eager / onnxruntime (one network call)"] = (
+                    stats_ms(torch_times)[0],
+                    stats_ms(ort_times)[0],
+                )
+
+            teacher_path = resources.DEFAULT_TEACHER_MODEL
+            if teacher_path.is_file():
+                from ..model.runner import EDMRunner
+
+                teacher = EDMRunner(teacher_path, threads=args.threads)
+                heun = []
+                for i in range(2):
+                    t = time.perf_counter()
+                    teacher.predict(rah, num_steps=40)
+                    heun.append(time.perf_counter() - t)
+                ratios["Heun-40 EDM teacher / one-step consistency (inference)"] = (
+                    stats_ms(heun)[0],
+                    stats_ms(results["default (small) model"]["inference"])[0],
+                )
+            cubes = [samples_to_cube(f, config.waveform) for f in frames[:5]]
+            ref = []
+            for cube in cubes:
+                t = time.perf_counter()
+                reference_rah(cube, config.antenna)
+                ref.append(time.perf_counter() - t)
+            ratios["reference numpy RAH chain / our RAH"] = (
+                stats_ms(ref)[0],
+                stats_ms(results["default (small) model"]["rah"])[0],
+            )
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+    lines = [
+        f"Pipeline latency per ColoRadar frame (3 x 4 x 128 x 128), {platform.machine()}, onnxruntime CPU, {args.threads} threads, "
+        f"model {Path(model_path).name}; publish = PointCloud2 build + rclpy publish to a local subscriber",
+        "",
+        "| configuration | decode p50/p95 (ms) | RAH p50/p95 | inference p50/p95 | points p50/p95 | publish p50/p95 | total p50/p95 | frames |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, stages in results.items():
+        cells = " | ".join(
+            "{:.2f} / {:.2f}".format(*stats_ms(stages[k]))
+            for k in ("decode", "rah", "inference", "points", "publish", "total")
+        )
+        lines.append(f"| {name} | {cells} | {len(stages['total'])} |")
+    lines += ["", "| ratio | numerator p50 (ms) | denominator p50 (ms) | ratio |", "| --- | ---: | ---: | ---: |"]
+    one = stats_ms(results["default (small) model"]["inference"])[0]
+    for steps in (2, 4):
+        multi = stats_ms(results[f"default model, {steps} consistency steps"]["inference"])[0]
+        ratios[f"{steps}-step / one-step consistency (inference)"] = (multi, one)
+    for name, (numerator, denominator) in ratios.items():
+        lines.append(f"| {name} | {numerator:.2f} | {denominator:.2f} | {numerator / denominator:.1f} x |")
+    text = "\n".join(lines)
+    print(text)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "benchmark.md").write_text(text + "\n")
+    print(f"written: {args.out / 'benchmark.md'}")
+    return 0
