@@ -152,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
 
                 teacher = EDMRunner(teacher_path, threads=args.threads)
                 heun = []
-                for i in range(2):
+                for _ in range(2):
                     t = time.perf_counter()
                     teacher.predict(rah, num_steps=40)
                     heun.append(time.perf_counter() - t)
