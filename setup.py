@@ -23,6 +23,7 @@ setup(
             "calib/coloradar/single_chip/*.txt",
             "calib/coloradar/transforms/*.txt",
             "calib/ti/*.cfg",
+            "interfaces/*/msg/*.msg",
             "models/*.onnx",
             "models/*.md",
             "models/*.json",

@@ -14,6 +14,9 @@ DEFAULT_ANTENNA_CFG = COLORADAR_SINGLE_CHIP_DIR / "antenna_cfg.txt"
 DEFAULT_COUPLING_CALIB = COLORADAR_SINGLE_CHIP_DIR / "coupling_calib.txt"
 EXAMPLE_TI_CFG = CALIB_DIR / "ti" / "xwr18xx_range_example.cfg"
 
+# Copies of the message definitions (interfaces/dca1000_device/msg), for rosbags typestores.
+MESSAGE_DEFINITIONS_DIR = PACKAGE_DIR / "interfaces"
+
 MODELS_DIR = PACKAGE_DIR / "models"
 DEFAULT_MODEL = MODELS_DIR / "default_cd.onnx"
 DEFAULT_TEACHER_MODEL = MODELS_DIR / "default_edm.onnx"

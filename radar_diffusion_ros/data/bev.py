@@ -1,0 +1,267 @@
+"""LiDAR BEV targets: LiDAR scan -> radar frame -> floor/ceiling removal -> radar FOV -> polar image.
+
+As the paper prepares ColoRadar: LiDAR points are moved into the radar frame with the rig's
+extrinsic calibration (the paper's released code forgot this step), the annular floor and ceiling
+returns are removed with Patchwork++ (the ceiling by running it on the z-mirrored scan), points
+outside the radar's field of view (the grid's azimuth span, elevation within +-20 deg, range
+within the grid) are dropped, and the rest is rasterised into a binary image on the same
+:class:`~radar_diffusion_ros.grid.PolarGrid` as the RAH (``grid.rasterize_xy``).
+
+Patchwork++ runs on the whole scan rather than the cropped one: its concentric-zone model fits
+the ground patch by patch around the sensor and is more reliable with all of it. The heights of
+floor and ceiling below/above the sensor are estimated from the scan (histogram mode of steep
+downward / upward returns) unless given. After segmentation, non-ground points within
+``ground_clearance_m`` of the nearest floor points (and likewise for the ceiling) are removed too,
+which catches the floor returns Patchwork++ leaves at patch borders.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..geometry import RigidTransform
+from ..grid import PolarGrid
+
+REMOVAL_METHODS = ("patchworkpp", "height", "none")
+
+
+class BEVError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class BEVParams:
+    elevation_limit_deg: float = 20.0
+    min_range_m: float = 0.3
+    max_range_m: float | None = None  # None: the grid's
+    ground_removal: str = "patchworkpp"
+    ceiling_removal: str = "patchworkpp"
+    sensor_height_m: float | None = None  # radar above the floor; None: estimated per scan
+    ceiling_height_m: float | None = None  # ceiling above the radar; None: estimated per scan
+    ground_clearance_m: float = 0.12
+    ceiling_clearance_m: float = 0.12
+    min_plane_points: int = 150
+    default_sensor_height_m: float = 1.2
+    min_height_m: float | None = None  # optional hard cut relative to the radar
+    max_height_m: float | None = None
+    patchwork: dict = field(default_factory=dict)  # overrides of pypatchworkpp.Parameters
+
+    def __post_init__(self) -> None:
+        for name in ("ground_removal", "ceiling_removal"):
+            if getattr(self, name) not in REMOVAL_METHODS:
+                raise BEVError(f"{name} must be one of {REMOVAL_METHODS}, got {getattr(self, name)!r}")
+        if not 0 < self.elevation_limit_deg <= 90:
+            raise BEVError(f"elevation_limit_deg must be in (0, 90], got {self.elevation_limit_deg}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> BEVParams:
+        return cls(**{k: v for k, v in values.items() if k in cls.__dataclass_fields__})
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence C++ prints to stdout (Patchwork++ announces its initialisation)."""
+    try:
+        sys.stdout.flush()
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
+def estimate_plane_offset(
+    points: np.ndarray, upward: bool, min_points: int, beam_width_deg: float = 0.5
+) -> float | None:
+    """Distance (m) from the sensor to the floor (``upward=False``) or the ceiling, or None if there is none.
+
+    Every return of one LiDAR beam (elevation ring of ``beam_width_deg``) on a horizontal plane
+    lies at the same height, while its returns on walls spread over many heights. So each ring
+    votes for the 5 cm height bins holding at least 8 % of its returns; bins (with their stronger
+    neighbour) holding ``min_points`` votes from at least 3 rings are planes, and as walls end at
+    the floor and the ceiling, the farthest plane is taken.
+    """
+    xyz = np.asarray(points)[:, :3]
+    horizontal = np.hypot(xyz[:, 0], xyz[:, 1])
+    z = xyz[:, 2] if upward else -xyz[:, 2]
+    elevation = np.degrees(np.arctan2(z, horizontal))
+    steep = (z > 0.2) & (z < 30.0) & (elevation > 2.0)
+    if np.count_nonzero(steep) < min_points:
+        return None
+    z_bin = np.floor(z[steep] / 0.05).astype(np.int64)  # < 600
+    ring = np.floor(elevation[steep] / beam_width_deg).astype(np.int64)
+    num_bins = int(z_bin.max()) + 3
+    histogram = np.bincount(ring * num_bins + z_bin, minlength=(int(ring.max()) + 1) * num_bins).reshape(-1, num_bins)
+    ring_total = histogram.sum(axis=1, keepdims=True)
+    spiky = histogram >= np.maximum(20, 0.08 * ring_total)
+    votes = np.where(spiky, histogram, 0).sum(axis=0)
+    rings = spiky.sum(axis=0)
+
+    def with_neighbour(values):
+        padded = np.concatenate([[0], values, [0]])
+        return values + np.maximum(padded[:-2], padded[2:])
+
+    # Walls end at the floor and the ceiling: of the plane-like bins, take the farthest.
+    planes = np.flatnonzero((with_neighbour(votes) >= min_points) & (with_neighbour(rings) >= 3))
+    if planes.size == 0:
+        return None
+    far = int(planes[-1])
+    lo, hi = max(far - 1, 0), min(far + 2, votes.size)
+    best = lo + int(np.argmax(votes[lo:hi]))
+    return float((best + 0.5) * 0.05)
+
+
+class BEVBuilder:
+    """LiDAR scans (LiDAR frame) -> BEV-filtered points (radar frame) and binary polar images."""
+
+    def __init__(
+        self,
+        grid: PolarGrid | None = None,
+        lidar_to_radar: RigidTransform | None = None,
+        params: BEVParams | None = None,
+    ):
+        self.grid = grid or PolarGrid()
+        self.lidar_to_radar = lidar_to_radar or RigidTransform.identity()
+        self.params = params or BEVParams()
+        self._patchwork = None
+        self.last_sensor_height_m: float | None = None
+        self.last_ceiling_height_m: float | None = None
+
+    def _segmenter(self):
+        if self._patchwork is None:
+            try:
+                import pypatchworkpp
+            except ImportError as exc:
+                raise BEVError(
+                    "ground removal 'patchworkpp' needs the pypatchworkpp package (pip install pypatchworkpp)"
+                ) from exc
+            self._pw = pypatchworkpp
+            self._patchwork = {}
+        return self._pw
+
+    def _ground_indices(self, points: np.ndarray, sensor_height: float, rnr: bool) -> np.ndarray:
+        """Indices Patchwork++ labels ground in ``points`` (sensor at the origin, floor at -sensor_height)."""
+        pw = self._segmenter()
+        key = (round(sensor_height, 2), rnr)
+        if key not in self._patchwork:
+            parameters = pw.Parameters()
+            parameters.verbose = False
+            parameters.sensor_height = float(sensor_height)
+            parameters.enable_RNR = rnr
+            for name, value in self.params.patchwork.items():
+                if not hasattr(parameters, name):
+                    raise BEVError(f"unknown Patchwork++ parameter {name!r}")
+                setattr(parameters, name, value)
+            with _quiet_stdout():
+                self._patchwork[key] = pw.patchworkpp(parameters)
+            if len(self._patchwork) > 32:
+                self._patchwork.pop(next(iter(self._patchwork)))
+        segmenter = self._patchwork[key]
+        cloud = np.ascontiguousarray(
+            points[:, :4] if points.shape[1] >= 4 else np.column_stack([points[:, :3], np.zeros(len(points))]),
+            dtype=np.float64,
+        )
+        segmenter.estimateGround(cloud)
+        return np.asarray(segmenter.getGroundIndices(), dtype=np.int64)
+
+    def _remove_plane(self, xyz, cloud, method: str, upward: bool, offset, clearance: float, candidates: np.ndarray):
+        """Mask of points on the floor (``upward=False``) or ceiling, and the plane's distance used.
+
+        The clearance test (points just off the local plane) is only run on ``candidates``.
+        """
+        p = self.params
+        mask = np.zeros(len(xyz), dtype=bool)
+        if method == "none" or len(xyz) == 0:
+            return mask, offset
+        if offset is None:
+            offset = estimate_plane_offset(xyz, upward, p.min_plane_points)
+        if offset is None:
+            if upward:
+                return mask, None  # no ceiling in this scan (outdoors)
+            offset = p.default_sensor_height_m
+        z = xyz[:, 2] if upward else -xyz[:, 2]
+        if method == "height":
+            return z > offset - clearance, offset
+        mirrored = cloud
+        if upward:
+            mirrored = cloud.copy()
+            mirrored[:, 2] = -mirrored[:, 2]
+        plane = self._ground_indices(mirrored, offset, rnr=not upward)
+        mask[plane] = True
+        if plane.size and clearance > 0:
+            # Points just off the local plane (patch borders Patchwork++ left behind).
+            rest = np.flatnonzero(candidates & ~mask & (z > offset - 0.6))
+            if rest.size:
+                tree = cKDTree(xyz[plane, :2])
+                k = min(5, plane.size)
+                dist, nearest = tree.query(xyz[rest, :2], k=k, distance_upper_bound=1.0)
+                dist, nearest = dist.reshape(rest.size, k), nearest.reshape(rest.size, k)
+                found = np.isfinite(dist)
+                plane_z = np.where(found, z[plane][np.where(found, nearest, 0)], -np.inf)
+                # Highest of the nearest plane points: conservative local plane height.
+                local = plane_z.max(axis=1)
+                mask[rest[np.isfinite(local) & (z[rest] > local - clearance)]] = True
+        return mask, offset
+
+    def filter(self, points_lidar: np.ndarray) -> np.ndarray:
+        """BEV-filtered points ``(M, 3)`` float32 in the radar frame."""
+        points_lidar = np.asarray(points_lidar)
+        if points_lidar.ndim != 2 or points_lidar.shape[1] < 3:
+            raise BEVError(f"LiDAR points must be (N, >=3), got shape {points_lidar.shape}")
+        finite = np.all(np.isfinite(points_lidar[:, :3]), axis=1) & np.any(points_lidar[:, :3] != 0, axis=1)
+        cloud = self.lidar_to_radar.apply(points_lidar[finite].astype(np.float64))
+        xyz = cloud[:, :3]
+        p = self.params
+        horizontal = np.hypot(xyz[:, 0], xyz[:, 1])
+        azimuth = np.arctan2(xyz[:, 1], xyz[:, 0])
+        elevation = np.degrees(np.arctan2(xyz[:, 2], horizontal))
+        max_range = min(p.max_range_m if p.max_range_m is not None else np.inf, self.grid.max_range_m)
+        fov = (horizontal >= p.min_range_m) & (horizontal < max_range)
+        fov &= (azimuth >= self.grid.azimuth_min_rad) & (azimuth < self.grid.azimuth_max_rad)
+        fov &= np.abs(elevation) <= p.elevation_limit_deg
+        if p.min_height_m is not None:
+            fov &= xyz[:, 2] >= p.min_height_m
+        if p.max_height_m is not None:
+            fov &= xyz[:, 2] <= p.max_height_m
+        floor, self.last_sensor_height_m = self._remove_plane(
+            xyz, cloud, p.ground_removal, False, p.sensor_height_m, p.ground_clearance_m, fov
+        )
+        ceiling, self.last_ceiling_height_m = self._remove_plane(
+            xyz, cloud, p.ceiling_removal, True, p.ceiling_height_m, p.ceiling_clearance_m, fov
+        )
+        return xyz[fov & ~floor & ~ceiling].astype(np.float32)
+
+    def image(self, points_radar: np.ndarray) -> np.ndarray:
+        points_radar = np.asarray(points_radar).reshape(-1, 3) if len(points_radar) else np.zeros((0, 3))
+        return self.grid.rasterize_xy(points_radar[:, 0], points_radar[:, 1])
+
+    def __call__(self, points_lidar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(bev image float32 [H, W] in {0, 1}, BEV-filtered points (M, 3) in the radar frame)``."""
+        points = self.filter(points_lidar)
+        return self.image(points), points
+
+    def describe(self) -> dict:
+        return {
+            **self.params.to_dict(),
+            "grid": self.grid.to_dict(),
+            "lidar_to_radar": self.lidar_to_radar.to_dict(),
+            "azimuth_fov_deg": [math.degrees(self.grid.azimuth_min_rad), math.degrees(self.grid.azimuth_max_rad)],
+        }
