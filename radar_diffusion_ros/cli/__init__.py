@@ -38,6 +38,18 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.evaluate",
         "paper Table I metrics (OS-CFAR, EDM, CD) and Chamfer CDFs on a dataset or bag",
     ),
+    "simulate": (
+        "radar_diffusion_ros.cli.simulate",
+        "simulate ColoRadar-like radar/LiDAR sequences: a training dataset, ROS 1/2 bags or export folders",
+    ),
+    "prepare": (
+        "radar_diffusion_ros.cli.prepare",
+        "ColoRadar (or simulated) recordings -> cached (RAH, BEV) training dataset with the paper's split",
+    ),
+    "realism": (
+        "radar_diffusion_ros.cli.realism",
+        "OS-CFAR on a simulated test split vs the paper's OS-CFAR column, sparsity and angular smearing",
+    ),
 }
 
 

@@ -89,43 +89,32 @@ def _quiet_stdout():
 
 
 def estimate_plane_offset(
-    points: np.ndarray, upward: bool, min_points: int, beam_width_deg: float = 0.5
+    points: np.ndarray, upward: bool, min_points: int, min_elevation_deg: float = 2.0
 ) -> float | None:
-    """Distance (m) from the sensor to the floor (``upward=False``) or the ceiling, or None if there is none.
+    """Distance (m) from the sensor to the floor (``upward=False``) or the ceiling, or None.
 
-    Every return of one LiDAR beam (elevation ring of ``beam_width_deg``) on a horizontal plane
-    lies at the same height, while its returns on walls spread over many heights. So each ring
-    votes for the 5 cm height bins holding at least 8 % of its returns; bins (with their stronger
-    neighbour) holding ``min_points`` votes from at least 3 rings are planes, and as walls end at
-    the floor and the ceiling, the farthest plane is taken.
+    Walls end at the floor and at the ceiling, so the plane is the farthest 5 cm height bin (with
+    its neighbour) that holds at least ``min_points`` of the returns steeper than
+    ``min_elevation_deg`` and 2 % of them. Sparse returns beyond it (noise below the floor, wall
+    tops) are ignored. Without a ceiling the answer may be some dense layer of other returns;
+    Patchwork++ then finds no plane there and removes nothing.
     """
     xyz = np.asarray(points)[:, :3]
     horizontal = np.hypot(xyz[:, 0], xyz[:, 1])
     z = xyz[:, 2] if upward else -xyz[:, 2]
-    elevation = np.degrees(np.arctan2(z, horizontal))
-    steep = (z > 0.2) & (z < 30.0) & (elevation > 2.0)
-    if np.count_nonzero(steep) < min_points:
+    steep = (z > 0.2) & (z < 30.0) & (np.degrees(np.arctan2(z, horizontal)) > min_elevation_deg)
+    count = int(np.count_nonzero(steep))
+    if count < min_points:
         return None
-    z_bin = np.floor(z[steep] / 0.05).astype(np.int64)  # < 600
-    ring = np.floor(elevation[steep] / beam_width_deg).astype(np.int64)
-    num_bins = int(z_bin.max()) + 3
-    histogram = np.bincount(ring * num_bins + z_bin, minlength=(int(ring.max()) + 1) * num_bins).reshape(-1, num_bins)
-    ring_total = histogram.sum(axis=1, keepdims=True)
-    spiky = histogram >= np.maximum(20, 0.08 * ring_total)
-    votes = np.where(spiky, histogram, 0).sum(axis=0)
-    rings = spiky.sum(axis=0)
-
-    def with_neighbour(values):
-        padded = np.concatenate([[0], values, [0]])
-        return values + np.maximum(padded[:-2], padded[2:])
-
-    # Walls end at the floor and the ceiling: of the plane-like bins, take the farthest.
-    planes = np.flatnonzero((with_neighbour(votes) >= min_points) & (with_neighbour(rings) >= 3))
-    if planes.size == 0:
+    histogram = np.bincount(np.floor(z[steep] / 0.05).astype(np.int64))
+    padded = np.pad(histogram, 1)
+    merged = histogram + np.maximum(padded[:-2], padded[2:])
+    dense = np.flatnonzero(merged >= max(min_points, 0.02 * count))
+    if dense.size == 0:
         return None
-    far = int(planes[-1])
-    lo, hi = max(far - 1, 0), min(far + 2, votes.size)
-    best = lo + int(np.argmax(votes[lo:hi]))
+    far = int(dense[-1])
+    lo = max(far - 1, 0)
+    best = lo + int(np.argmax(histogram[lo : far + 2]))
     return float((best + 0.5) * 0.05)
 
 

@@ -284,13 +284,20 @@ def _radar_cube(typestore, stamp_ns: int, frame_id: str, samples: np.ndarray, wa
 def _odometry(typestore, stamp_ns: int, position, quaternion, child_frame: str, seq: int | None):
     t = typestore.types
     point = t["geometry_msgs/msg/Point"](x=float(position[0]), y=float(position[1]), z=float(position[2]))
-    q = t["geometry_msgs/msg/Quaternion"](x=float(quaternion[0]), y=float(quaternion[1]), z=float(quaternion[2]), w=float(quaternion[3]))
-    pose = t["geometry_msgs/msg/PoseWithCovariance"](pose=t["geometry_msgs/msg/Pose"](position=point, orientation=q), covariance=np.zeros(36))
+    q = t["geometry_msgs/msg/Quaternion"](
+        x=float(quaternion[0]), y=float(quaternion[1]), z=float(quaternion[2]), w=float(quaternion[3])
+    )
+    pose = t["geometry_msgs/msg/PoseWithCovariance"](
+        pose=t["geometry_msgs/msg/Pose"](position=point, orientation=q), covariance=np.zeros(36)
+    )
     vec = t["geometry_msgs/msg/Vector3"]
     twist = t["geometry_msgs/msg/TwistWithCovariance"](
-        twist=t["geometry_msgs/msg/Twist"](linear=vec(x=0.0, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36)
+        twist=t["geometry_msgs/msg/Twist"](linear=vec(x=0.0, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=0.0)),
+        covariance=np.zeros(36),
     )
-    return t[rosmsgs.ODOMETRY_MSG](header=_header(typestore, stamp_ns, WORLD_FRAME, seq), child_frame_id=child_frame, pose=pose, twist=twist)
+    return t[rosmsgs.ODOMETRY_MSG](
+        header=_header(typestore, stamp_ns, WORLD_FRAME, seq), child_frame_id=child_frame, pose=pose, twist=twist
+    )
 
 
 def _transform_stamped(typestore, stamp_ns: int, parent: str, child: str, transform: RigidTransform, seq: int | None):
@@ -354,7 +361,9 @@ class BagWriter:
         self.writer.write(self._connection(topic, msgtype), int(stamp_ns), self._serialize(msg, msgtype))
 
     def write_radar(self, stamp_ns: int, samples: np.ndarray, waveform: Waveform) -> None:
-        msg = _radar_cube(self.typestore, stamp_ns, self.rig.radar_frame, samples, waveform, self._next_seq(RADAR_CUBE_TOPIC))
+        msg = _radar_cube(
+            self.typestore, stamp_ns, self.rig.radar_frame, samples, waveform, self._next_seq(RADAR_CUBE_TOPIC)
+        )
         self._write(RADAR_CUBE_TOPIC, rosmsgs.RADAR_CUBE_MSG, stamp_ns, msg)
 
     def write_lidar(self, stamp_ns: int, points: np.ndarray) -> None:
@@ -363,13 +372,19 @@ class BagWriter:
 
     def write_pose(self, stamp_ns: int, position, quaternion) -> None:
         """Ground truth (base in world) on /lidar_ground_truth, and world -> base plus the rig on /tf."""
-        msg = _odometry(self.typestore, stamp_ns, position, quaternion, self.rig.base_frame, self._next_seq(GROUND_TRUTH_TOPIC))
+        msg = _odometry(
+            self.typestore, stamp_ns, position, quaternion, self.rig.base_frame, self._next_seq(GROUND_TRUTH_TOPIC)
+        )
         self._write(GROUND_TRUTH_TOPIC, rosmsgs.ODOMETRY_MSG, stamp_ns, msg)
         base = RigidTransform.from_quaternion(position, quaternion)
         transforms = [
             _transform_stamped(self.typestore, stamp_ns, WORLD_FRAME, self.rig.base_frame, base, None),
-            _transform_stamped(self.typestore, stamp_ns, self.rig.base_frame, self.rig.radar_frame, self.rig.base_to_radar, None),
-            _transform_stamped(self.typestore, stamp_ns, self.rig.base_frame, self.rig.lidar_frame, self.rig.base_to_lidar, None),
+            _transform_stamped(
+                self.typestore, stamp_ns, self.rig.base_frame, self.rig.radar_frame, self.rig.base_to_radar, None
+            ),
+            _transform_stamped(
+                self.typestore, stamp_ns, self.rig.base_frame, self.rig.lidar_frame, self.rig.base_to_lidar, None
+            ),
         ]
         tf = self.typestore.types[rosmsgs.TF_MESSAGE_MSG](transforms=transforms)
         self._write(TF_TOPIC, rosmsgs.TF_MESSAGE_MSG, stamp_ns, tf)
@@ -404,7 +419,9 @@ class ExportWriter:
         self.radar_stamps.append(int(stamp_ns))
 
     def write_lidar(self, stamp_ns: int, points: np.ndarray) -> None:
-        np.ascontiguousarray(points, dtype="<f4").reshape(-1, 4).tofile(self.lidar_dir / f"lidar_pointcloud_{len(self.lidar_stamps)}.bin")
+        np.ascontiguousarray(points, dtype="<f4").reshape(-1, 4).tofile(
+            self.lidar_dir / f"lidar_pointcloud_{len(self.lidar_stamps)}.bin"
+        )
         self.lidar_stamps.append(int(stamp_ns))
 
     def write_pose(self, stamp_ns: int, position, quaternion) -> None:
@@ -485,12 +502,18 @@ class ExportRecording(Recording):
         if (gt / "groundtruth_poses.txt").exists():
             self.pose_stamps = read_timestamps(gt / "timestamps.txt")
             try:
-                rows = [line.split() for line in (gt / "groundtruth_poses.txt").read_text().splitlines() if line.strip()]
+                rows = [
+                    line.split() for line in (gt / "groundtruth_poses.txt").read_text().splitlines() if line.strip()
+                ]
                 poses = np.array(rows, dtype=np.float64).reshape(-1, 7) if rows else np.zeros((0, 7))
             except ValueError:
-                raise RecordingError(f"{gt / 'groundtruth_poses.txt'}: expected 7 numbers per line (x y z qx qy qz qw)") from None
+                raise RecordingError(
+                    f"{gt / 'groundtruth_poses.txt'}: expected 7 numbers per line (x y z qx qy qz qw)"
+                ) from None
             if len(poses) != len(self.pose_stamps):
-                self.warn(f"{gt}: {len(poses)} poses but {len(self.pose_stamps)} timestamps; using the first {min(len(poses), len(self.pose_stamps))}")
+                self.warn(
+                    f"{gt}: {len(poses)} poses but {len(self.pose_stamps)} timestamps; using the first {min(len(poses), len(self.pose_stamps))}"
+                )
             n = min(len(poses), len(self.pose_stamps))
             self.pose_stamps, self.poses = self.pose_stamps[:n], poses[:n]
         else:
@@ -511,7 +534,9 @@ class ExportRecording(Recording):
                 except FileNotFoundError:
                     self.warn(f"{path}: missing (listed in timestamps.txt); skipped")
                     continue
-                msg = RadarMessage(stamp, samples.astype(np.int16, copy=False), waveform, self.calibration.rig.radar_frame, i)
+                msg = RadarMessage(
+                    stamp, samples.astype(np.int16, copy=False), waveform, self.calibration.rig.radar_frame, i
+                )
                 if self._check_radar(msg, reference):
                     yield msg
             elif kind == 1:
@@ -524,7 +549,9 @@ class ExportRecording(Recording):
                 if raw.size % 4:
                     self.warn(f"{path}: {raw.size} floats is not a multiple of 4 (x y z intensity); skipped")
                     continue
-                yield LidarMessage(stamp, raw.reshape(-1, 4).astype(np.float32, copy=False), self.calibration.rig.lidar_frame, i)
+                yield LidarMessage(
+                    stamp, raw.reshape(-1, 4).astype(np.float32, copy=False), self.calibration.rig.lidar_frame, i
+                )
             else:
                 row = self.poses[i]
                 yield PoseMessage(stamp, row[:3].copy(), row[3:].copy())
@@ -577,7 +604,9 @@ class BagRecording(Recording):
     def _check_topics(self, topics: set[str]) -> None:
         for topic in (RADAR_CUBE_TOPIC, LIDAR_TOPIC):
             if topic not in topics:
-                raise RecordingError(f"{self.path}: topic {topic} not found (topics: {', '.join(sorted(topics)) or 'none'})")
+                raise RecordingError(
+                    f"{self.path}: topic {topic} not found (topics: {', '.join(sorted(topics)) or 'none'})"
+                )
         if GROUND_TRUTH_TOPIC not in topics:
             self.warn(f"{self.path}: no {GROUND_TRUTH_TOPIC}; no ground-truth poses")
 
@@ -599,7 +628,13 @@ class BagRecording(Recording):
                 except (RadarFrameError, RadarConfigError) as exc:
                     self.warn(f"{self.path}: radar frame {index} is unusable ({exc}); skipped")
                     continue
-                out = RadarMessage(_stamp_ns(msg.header.stamp), np.asarray(msg.samples, dtype=np.int16), waveform, msg.header.frame_id, index)
+                out = RadarMessage(
+                    _stamp_ns(msg.header.stamp),
+                    np.asarray(msg.samples, dtype=np.int16),
+                    waveform,
+                    msg.header.frame_id,
+                    index,
+                )
                 if self._check_radar(out, reference):
                     yield out
             elif topic == LIDAR_TOPIC:
@@ -613,7 +648,9 @@ class BagRecording(Recording):
                 yield LidarMessage(_stamp_ns(msg.header.stamp), points, msg.header.frame_id, index)
             elif topic == GROUND_TRUTH_TOPIC:
                 p, q = msg.pose.pose.position, msg.pose.pose.orientation
-                yield PoseMessage(_stamp_ns(msg.header.stamp), np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]))
+                yield PoseMessage(
+                    _stamp_ns(msg.header.stamp), np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w])
+                )
 
 
 def open_recording(path: str | Path, calibration: Calibration | None = None) -> Recording:
@@ -631,7 +668,9 @@ def open_recording(path: str | Path, calibration: Calibration | None = None) -> 
             return ExportRecording(path, calibration)
         if "metadata.yaml" in entries or any(name.endswith((".mcap", ".db3")) for name in entries):
             return BagRecording(path, calibration)
-        raise RecordingError(f"{path}: neither a ColoRadar export run (single_chip/, lidar/) nor a ROS 2 bag (metadata.yaml)")
+        raise RecordingError(
+            f"{path}: neither a ColoRadar export run (single_chip/, lidar/) nor a ROS 2 bag (metadata.yaml)"
+        )
     if path.suffix in (".bag", ".mcap", ".db3"):
         return BagRecording(path, calibration)
     raise RecordingError(f"{path}: unknown recording type (expected a folder, .bag, .mcap or .db3)")

@@ -127,12 +127,14 @@ def cast(
     rng: np.random.Generator,
     nearest: int = 16,
     paired: bool = False,
+    face_roughness: np.ndarray | None = None,
 ) -> Hits:
     """First hits of rays within ``max_distance`` (horizontal).
 
     ``paired=False``: every (elevation, heading) combination, hits ``(B, A)``; ``paired=True``:
     ray i has heading i and elevation i, hits ``(1, A)``. ``porosity`` holds, per material, the
-    chance that a ray passes through a surface of it.
+    chance that a ray passes through a surface of it; ``face_roughness`` (per material, metres)
+    moves the horizontal face of a slab up or down by a uniform random amount per ray (foliage).
     """
     origin = np.asarray(origin, dtype=np.float64)
     headings = np.asarray(headings, dtype=np.float64).reshape(-1)
@@ -208,7 +210,8 @@ def cast(
             order = np.take_along_axis(order, sort, axis=1)
             tk = np.take_along_axis(tk, sort, axis=1)  # (A, K)
             seg_k = partial[order]  # indices into subset
-            z = origin[2] + tk[None, :, :] * tan_el[:, :, None]  # (B, A, K)
+            with np.errstate(invalid="ignore"):
+                z = origin[2] + tk[None, :, :] * tan_el[:, :, None]  # (B, A, K); inf * 0 -> nan, not ok
             ok = np.isfinite(tk)[None] & (z >= zr[seg_k, 0][None]) & (z <= zr[seg_k, 1][None])
             p = por[seg_k]
             if np.any(p > 0):
@@ -247,11 +250,16 @@ def cast(
             rr, cc = np.nonzero(rows & columns[None, :])
             if rr.size == 0:
                 continue
-            tf = (face_z - origin[2]) / tan_full[rr, cc]
+            rough = 0.0 if face_roughness is None else float(face_roughness[geometry.slab_material[o]])
+            height = face_z - origin[2]
+            if rough > 0:
+                sign = 1.0 if face_kind == SLAB_TOP else -1.0
+                height = height - sign * rng.uniform(0.0, rough, rr.size)
+            tf = height / tan_full[rr, cc]
             px = origin[0] + tf * np.cos(headings[cc])
             py = origin[1] + tf * np.sin(headings[cc])
             inside = np.all(px[:, None] * normals[:, 0] + py[:, None] * normals[:, 1] <= offsets + 1e-9, axis=1)
-            inside &= (tf <= max_distance) & (tf < t_best[rr, cc])
+            inside &= (tf > 0) & (tf <= max_distance) & (tf < t_best[rr, cc])
             por_o = porosity[geometry.slab_material[o]]
             if por_o > 0:
                 inside &= rng.random(inside.shape, dtype=np.float32) >= por_o

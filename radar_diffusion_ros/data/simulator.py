@@ -250,6 +250,7 @@ class RadarSimulator:
         self.spec_width = np.deg2rad([m.specular_width_deg for m in mats])
         self.mirror = np.array([m.mirror for m in mats])
         self.porosity = material_array("radar_porosity")
+        self.face_roughness = material_array("face_roughness_m")
 
     def if_gain(self, range_m: np.ndarray) -> np.ndarray:
         start = self.params.if_rolloff_start_fraction * self.max_range_m
@@ -275,7 +276,17 @@ class RadarSimulator:
         stratum = (np.arange(num) + int(rng.integers(strata))) % strata
         stratum = np.concatenate([rng.permutation(stratum[i : i + strata]) for i in range(0, num, strata)])
         el = -el_lim + (stratum + rng.random(num)) * (2 * el_lim / strata)
-        hits = cast(geometry, origin, yaw + az, np.tan(el), self.max_range_m, self.porosity, rng, paired=True)
+        hits = cast(
+            geometry,
+            origin,
+            yaw + az,
+            np.tan(el),
+            self.max_range_m,
+            self.porosity,
+            rng,
+            paired=True,
+            face_roughness=self.face_roughness,
+        )
         found = np.isfinite(hits.t)
         points = hits.points()[found]
         normals = hits.normals(geometry)[found]
@@ -454,6 +465,7 @@ class LidarSimulator:
         self.azimuths = 2 * np.pi * np.arange(p.columns) / p.columns
         self.porosity = material_array("lidar_porosity")
         self.reflectivity = material_array("lidar_reflectivity")
+        self.face_roughness = material_array("face_roughness_m")
 
     def scan(self, scene: Scene, lidar_pose: RigidTransform, rng: np.random.Generator) -> np.ndarray:
         p = self.params

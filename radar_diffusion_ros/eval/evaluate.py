@@ -80,6 +80,7 @@ SCENE_TO_PAPER = {
     "outdoor": "Outdoors",
     "edgar_army": "Edgar",
     "edgar_classroom": "Edgar",
+    "classroom": "Edgar",
     "mine": "Edgar",
     "tunnel": "Edgar",
 }

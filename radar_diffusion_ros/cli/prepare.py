@@ -1,0 +1,73 @@
+"""``radar-diffusion prepare``: ColoRadar (or simulator-written) recordings -> cached (RAH, BEV) dataset."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from . import CliError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "source",
+        type=Path,
+        help="a root of runs (<date>_<scene>_runN folders or bags, with calib/), or one bag / export run",
+    )
+    parser.add_argument("--out", type=Path, required=True, help="dataset folder to write")
+    parser.add_argument(
+        "--split",
+        choices=("auto", "paper", "manifest"),
+        default="auto",
+        help="paper: first three runs of each scene train, the rest test, longboard run 5 excluded; manifest: the "
+        "simulator's simulation.json; auto (default): the manifest when present, else paper",
+    )
+    parser.add_argument("--single-split", choices=("train", "test"), default="test", help="split of a single recording")
+    parser.add_argument("--calib", type=Path, help="ColoRadar calib/ folder (default: <root>/calib, else packaged)")
+    parser.add_argument(
+        "--max-offset", type=float, default=0.05, help="max radar-LiDAR stamp offset in s (default 0.05)"
+    )
+    parser.add_argument(
+        "--no-motion-compensation",
+        action="store_true",
+        help="do not move the LiDAR scan to the radar stamp with the poses",
+    )
+    parser.add_argument("--store-adc", choices=("none", "test", "all"), default="test", help="splits keeping raw ADC")
+    parser.add_argument("--adc-stride", type=int, default=1, help="keep the ADC of every N-th frame (default 1)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..data.coloradar import RecordingError
+    from ..data.prepare import PrepareError, PrepareOptions, prepare_recordings
+
+    if args.out.exists() and any(args.out.iterdir()):
+        raise CliError(f"{args.out}: exists and is not empty")
+    try:
+        options = PrepareOptions(
+            workers=args.workers,
+            store_adc=args.store_adc,
+            adc_stride=args.adc_stride,
+            max_pair_offset_s=args.max_offset,
+            motion_compensation=not args.no_motion_compensation,
+            progress=not args.quiet,
+            preview=not args.no_preview,
+        )
+        result = prepare_recordings(
+            args.source, args.out, options, split=args.split, calib=args.calib, single_split=args.single_split
+        )
+    except (PrepareError, RecordingError) as exc:
+        raise CliError(str(exc)) from None
+    for warning in result.warnings:
+        print(f"warning: {warning}")
+    for failure in result.failed:
+        print(f"skipped: {failure}")
+    print(
+        f"dataset {args.out}: {result.frames['train']} train + {result.frames['test']} test frames in "
+        f"{result.seconds:.1f} s ({result.frames_per_s:.2f} frames/s)"
+    )
+    if result.preview:
+        print(f"preview: {result.preview}")
+    return 0
