@@ -46,6 +46,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.prepare",
         "ColoRadar (or simulated) recordings -> cached (RAH, BEV) training dataset with the paper's split",
     ),
+    "benchmark-sim": (
+        "radar_diffusion_ros.cli.benchmark_sim",
+        "simulator frames/s (radar cube + LiDAR scan) and dataset fast-path frames/s",
+    ),
     "realism": (
         "radar_diffusion_ros.cli.realism",
         "OS-CFAR on a simulated test split vs the paper's OS-CFAR column, sparsity and angular smearing",

@@ -32,8 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not move the LiDAR scan to the radar stamp with the poses",
     )
-    parser.add_argument("--store-adc", choices=("none", "test", "all"), default="test", help="splits keeping raw ADC")
-    parser.add_argument("--adc-stride", type=int, default=1, help="keep the ADC of every N-th frame (default 1)")
+    parser.add_argument(
+        "--store-adc",
+        choices=("none", "test", "all"),
+        default="all",
+        help="splits keeping raw ADC (786 KB a frame) for OS-CFAR",
+    )
+    parser.add_argument("--adc-stride", type=int, default=10, help="keep the ADC of every N-th frame (default 10)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

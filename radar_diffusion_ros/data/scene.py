@@ -366,6 +366,22 @@ class SceneBuilder:
                 elif free == 3:
                     self.feature(b, 0.0, z1, convex_rcs, 0.05)
 
+    def ceiling_fixtures(self, space: FreeSpace, spacing_m: float, median_rcs_m2: float) -> None:
+        """Small strong scatterers just under the ceiling (lights, ducts, sprinklers, rock bolts).
+
+        The LiDAR target loses them with the ceiling, the radar sees them within its elevation beam.
+        """
+        if self.ceiling_z is None:
+            return
+        xs = np.arange(space.xs[0], space.xs[-1], spacing_m)
+        ys = np.arange(space.ys[0], space.ys[-1], spacing_m)
+        grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+        grid = grid + self.rng.uniform(-0.4, 0.4, grid.shape) * spacing_m
+        inside = grid[space.value_at(grid) > 0.3]
+        for xy in inside:
+            z = self.ceiling_z - self.rng.uniform(0.02, 0.3)
+            self.feature(xy, z, z, float(median_rcs_m2 * self.rng.lognormal(0.0, 1.0)), 0.05)
+
     def build(self, path: np.ndarray, closed: bool, variant: str = "", seed: int = 0) -> Scene:
         geometry = SceneGeometry(
             segments=np.array(self.segments, dtype=np.float64).reshape(-1, 4),
@@ -547,6 +563,7 @@ def hallway_scene(rng: np.random.Generator, seed: int = 0) -> Scene:
         return True
 
     _along_walls(builder, space, dense_path, int(rng.integers(4, 14)), clutter, clearance=0.45)
+    builder.ceiling_fixtures(space, rng.uniform(2.0, 3.5), 0.3)
     builder.info = {"layout": layout, "width_m": round(float(width), 2), "height_m": round(float(height), 2)}
     return builder.build(path, closed, variant=layout, seed=seed)
 
@@ -660,6 +677,7 @@ def _room_scene(rng: np.random.Generator, kind: str, seed: int) -> Scene:
         return True
 
     _along_walls(builder, space, dense_path, int(rng.integers(4, 12)), along, clearance=0.5)
+    builder.ceiling_fixtures(space, rng.uniform(1.8, 3.0), 0.3)
     builder.info = {"width_m": round(float(w), 2), "depth_m": round(float(d), 2), "height_m": round(float(height), 2)}
     return builder.build(loop, True, variant="classroom" if classroom else "lab", seed=seed)
 
@@ -743,6 +761,7 @@ def mine_scene(rng: np.random.Generator, seed: int = 0) -> Scene:
         return True
 
     _along_walls(builder, space, dense_path, int(length / rng.uniform(3, 6)), post, clearance=0.6)
+    builder.ceiling_fixtures(space, rng.uniform(1.5, 3.0), 0.2)
     builder.info = {
         "length_m": round(float(length), 1),
         "height_m": round(float(height), 2),

@@ -5,7 +5,8 @@ reference parameters unless given) are scored against the BEV target as ground t
 (``grid.image_to_points(bev, 0.5)``), per scene, next to the paper's Table I OS-CFAR figures for
 the matching ColoRadar scene. Two descriptive figures quantify what the paper describes:
 
-* sparsity: OS-CFAR points per frame against the BEV target's occupied pixels per frame;
+* sparsity: OS-CFAR points per frame against the BEV target's occupied pixels and the LiDAR
+  points (BEV-filtered, as stored) per frame;
 * angular smearing: the half-power (-3 dB) azimuth width of the strongest return in each RAH
   range row that holds a return at least 15 dB above the frame's median (degrees), against the
   array's Rayleigh resolution at boresight, and the width of the LiDAR structures in the BEV.
@@ -26,6 +27,11 @@ from ..radar.cfar import OSCFARDetector, OSCFARParams
 from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, Waveform
 from ..radar.rah import RAHBuilder, RAHParams
 from .evaluate import PAPER_TABLE_I, CFARMethod, evaluate, paper_column, select_frames, write_report
+from .metrics import frame_metrics, summarize
+
+
+def _summary_dict(summary) -> dict:
+    return {"chamfer_m": summary.chamfer_m, "hausdorff_m": summary.hausdorff_m, "f_score": summary.f_score}
 
 
 class RealismError(ValueError):
@@ -81,6 +87,53 @@ def structure_widths_deg(bev: np.ndarray, column_deg: float) -> list[float]:
     return widths
 
 
+class _NoExtrinsicTruth:
+    """BEV ground truth as the paper's released code built it: LiDAR points taken as radar-frame points.
+
+    Only for simulated datasets, whose LiDAR scans are regenerated from the provenance (scene,
+    seeds and parameters recorded in dataset.json). The builder keeps the identity extrinsic.
+    """
+
+    def __init__(self, split: DatasetSplit):
+        from ..data.bev import BEVBuilder, BEVParams
+
+        provenance = split.meta.provenance
+        self.available = provenance.get("source") == "simulator" and "simulation" in provenance
+        self.split = split
+        self.plan = provenance.get("plan", {})
+        self.specs = provenance.get("simulation", {})
+        bev_params = BEVParams.from_dict(split.meta.bev_params)
+        self.builder = BEVBuilder(split.meta.grid, None, bev_params)
+        self._sim = {}
+
+    def _simulator(self, name: str):
+        from ..data.scene import make_scene
+        from ..data.simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
+
+        if name not in self._sim:
+            spec = self.specs[name]
+            self._sim = {
+                name: SequenceSimulator(
+                    make_scene(spec["kind"], spec["scene_seed"]),
+                    spec["seed"],
+                    radar_params=RadarSimParams(**self.plan.get("radar_params", {})),
+                    lidar_params=LidarSimParams(**self.plan.get("lidar_params", {})),
+                    params=SequenceParams(
+                        **{"num_frames": self.plan["frames_per_sequence"], **self.plan.get("sequence_params", {})}
+                    ),
+                )
+            }
+        return self._sim[name]
+
+    def points(self, index: int) -> np.ndarray:
+        sequence = self.split.meta.sequences[int(self.split.sequence[index])]
+        sim = self._simulator(sequence.id)
+        frame = int(self.split.frame[index])
+        scan = int(np.argmin(np.abs(sim.lidar_times_s - sim.radar_times_s[frame])))
+        bev, _ = self.builder(sim.lidar_scan(scan).points)
+        return self.split.meta.grid.image_to_points(bev, 0.5)[:, :2]
+
+
 def realism_report(
     root: str | Path,
     out_dir: str | Path,
@@ -105,8 +158,9 @@ def realism_report(
 
     scenes = {}
     examples = []
+    wrong_truth = _NoExtrinsicTruth(split)
     for scene, indices in frames.items():
-        cfar_counts, gt_counts, rah_widths, bev_widths = [], [], [], []
+        cfar_counts, gt_counts, lidar_counts, rah_widths, bev_widths, no_extrinsic = [], [], [], [], [], []
         for k, index in enumerate(indices):
             cube = samples_to_cube(split.adc(index), builder.config.waveform)
             power = builder.power(cube)
@@ -114,6 +168,9 @@ def realism_report(
             bev = np.asarray(split.bev[index])
             cfar_counts.append(len(points))
             gt_counts.append(int(bev.sum()))
+            lidar_counts.append(len(split.lidar(index)))
+            if wrong_truth.available:
+                no_extrinsic.append(frame_metrics(points[:, :2], wrong_truth.points(index)))
             rah_widths += half_power_widths_deg(power, column_deg)
             bev_widths += structure_widths_deg(bev, column_deg)
             if k == len(indices) // 2:
@@ -130,8 +187,10 @@ def realism_report(
             },
             "paper_scene": column,
             "paper_os_cfar": dict(zip(("chamfer_m", "hausdorff_m", "f_score"), paper)) if paper else None,
+            "os_cfar_vs_target_without_extrinsic": _summary_dict(summarize(no_extrinsic)) if no_extrinsic else None,
             "os_cfar_points_per_frame": float(np.mean(cfar_counts)),
             "bev_pixels_per_frame": float(np.mean(gt_counts)),
+            "lidar_points_per_frame": float(np.mean(lidar_counts)),
             "rah_half_power_width_deg": float(np.mean(rah_widths)) if rah_widths else math.nan,
             "bev_structure_width_deg": float(np.mean(bev_widths)) if bev_widths else math.nan,
         }
@@ -172,23 +231,29 @@ def realism_markdown(report: dict) -> str:
         "",
         "CD / HD in metres, F-score at 0.1 m; ground truth = BEV target pixels > 0.5.",
         "",
-        "| scene | frames | sim CD | sim HD | sim F | paper scene | paper CD | paper HD | paper F | CFAR pts/frame | BEV px/frame | RAH -3 dB width (deg) | BEV width (deg) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scene | frames | sim CD | sim HD | sim F | sim, no extrinsic: CD / HD / F | paper scene | paper CD | paper HD | paper F | CFAR pts/frame | BEV px/frame | RAH -3 dB width (deg) | BEV width (deg) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scene, s in report["scenes"].items():
         sim, paper = s["simulated_os_cfar"], s["paper_os_cfar"] or {}
+        wrong = s.get("os_cfar_vs_target_without_extrinsic")
+        wrong_text = f"{_f(wrong['chamfer_m'])} / {_f(wrong['hausdorff_m'])} / {_f(wrong['f_score'])}" if wrong else "-"
         lines.append(
-            f"| {scene} | {s['frames']} | {_f(sim['chamfer_m'])} | {_f(sim['hausdorff_m'])} | {_f(sim['f_score'])} | "
+            f"| {scene} | {s['frames']} | {_f(sim['chamfer_m'])} | {_f(sim['hausdorff_m'])} | {_f(sim['f_score'])} | {wrong_text} | "
             f"{s['paper_scene'] or '-'} | {_f(paper.get('chamfer_m'))} | {_f(paper.get('hausdorff_m'))} | {_f(paper.get('f_score'))} | "
             f"{s['os_cfar_points_per_frame']:.0f} | {s['bev_pixels_per_frame']:.0f} | {_f(s['rah_half_power_width_deg'], 1)} | "
             f"{_f(s['bev_structure_width_deg'], 1)} |"
         )
     a = report["all"]
     lines += [
-        f"| all | {a['frames']} | {_f(a['chamfer_m'])} | {_f(a['hausdorff_m'])} | {_f(a['f_score'])} | | | | | | | | |",
+        f"| all | {a['frames']} | {_f(a['chamfer_m'])} | {_f(a['hausdorff_m'])} | {_f(a['f_score'])} | | | | | | | | | |",
         "",
         f"Array Rayleigh resolution at boresight: {report['array_rayleigh_resolution_deg']:.1f} deg; grid column "
         f"{report['grid_column_deg']:.2f} deg.",
+        "",
+        "'no extrinsic': the same OS-CFAR points against a BEV target built from the LiDAR scan taken as if it were in the "
+        "radar frame, as the paper's released code did (ColoRadar's OS1 is yawed about 178 deg from the radar), for "
+        "simulated datasets whose scans can be regenerated.",
     ]
     return "\n".join(lines) + "\n"
 
