@@ -7,7 +7,7 @@ import pytest
 
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.data.prepare import PrepareOptions, SimulationPlan, simulate_dataset
-from radar_diffusion_ros.eval.realism import half_power_widths_deg, realism_report, structure_widths_deg
+from radar_diffusion_ros.eval.realism import half_power_widths_deg, pixel_auc, realism_report, structure_widths_deg
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +37,8 @@ def test_os_cfar_on_simulated_hallways_is_sparse_and_smeared(hallway, tmp_path):
     # Also scored against the target the paper's code built (no extrinsic: the LiDAR's rear half).
     wrong = scene["os_cfar_vs_target_without_extrinsic"]
     assert np.isfinite(wrong["chamfer_m"]) and wrong["f_score"] < 0.5
+    # Learnable: the RAH's pixels carry the BEV target's structure.
+    assert scene["rah_bev_pixel_auc"] > 0.7
     for name in ("realism.md", "realism.json", "realism.png", "table.md", "chamfer_cdf.png"):
         assert (tmp_path / "report" / name).stat().st_size > 100
     assert json.loads((tmp_path / "report" / "realism.json").read_text())["scenes"]["hallway"]["frames"] == 6
@@ -52,6 +54,8 @@ def test_width_measures():
     bev[0, 2:5] = 1
     bev[2, [1, 7, 8]] = 1
     assert structure_widths_deg(bev, 2.0) == [6.0, 2.0, 4.0]
+    assert pixel_auc([0.1, 0.9, 0.2, 0.8], [0, 1, 0, 1]) == 1.0
+    assert pixel_auc([0.5, 0.5], [0, 1]) == 0.5
 
 
 def test_cli_realism_reports_and_names_bad_input(hallway, tmp_path, capsys):

@@ -10,6 +10,9 @@ the matching ColoRadar scene. Two descriptive figures quantify what the paper de
 * angular smearing: the half-power (-3 dB) azimuth width of the strongest return in each RAH
   range row that holds a return at least 15 dB above the frame's median (degrees), against the
   array's Rayleigh resolution at boresight, and the width of the LiDAR structures in the BEV.
+
+And one of learnability: the ROC AUC of the RAH's pixel values as a predictor of the BEV target
+(all frames of the split), 0.5 meaning no information.
 """
 
 from __future__ import annotations
@@ -134,6 +137,20 @@ class _NoExtrinsicTruth:
         return self.split.meta.grid.image_to_points(bev, 0.5)[:, :2]
 
 
+def pixel_auc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """ROC AUC of per-pixel scores for binary labels (Mann-Whitney U, ties averaged)."""
+    from scipy.stats import rankdata
+
+    scores = np.asarray(scores, dtype=np.float64).ravel()
+    labels = np.asarray(labels).ravel() > 0.5
+    positives = int(labels.sum())
+    negatives = labels.size - positives
+    if positives == 0 or negatives == 0:
+        return math.nan
+    ranks = rankdata(scores)
+    return float((ranks[labels].sum() - positives * (positives + 1) / 2) / (positives * negatives))
+
+
 def realism_report(
     root: str | Path,
     out_dir: str | Path,
@@ -175,6 +192,8 @@ def realism_report(
             bev_widths += structure_widths_deg(bev, column_deg)
             if k == len(indices) // 2:
                 examples.append((scene, index, builder.normalize(power), bev, points))
+        rows = np.flatnonzero(split.scenes() == scene)
+        auc = pixel_auc(np.asarray(split.rah[rows], dtype=np.float32), np.asarray(split.bev[rows]))
         summary = result.summary(method.name, scene)
         column = paper_column(scene)
         paper = PAPER_TABLE_I.get(column, {}).get("OS-CFAR") if column else None
@@ -192,6 +211,7 @@ def realism_report(
             "bev_pixels_per_frame": float(np.mean(gt_counts)),
             "lidar_points_per_frame": float(np.mean(lidar_counts)),
             "rah_half_power_width_deg": float(np.mean(rah_widths)) if rah_widths else math.nan,
+            "rah_bev_pixel_auc": auc,
             "bev_structure_width_deg": float(np.mean(bev_widths)) if bev_widths else math.nan,
         }
     overall = result.summary(method.name)
@@ -231,8 +251,8 @@ def realism_markdown(report: dict) -> str:
         "",
         "CD / HD in metres, F-score at 0.1 m; ground truth = BEV target pixels > 0.5.",
         "",
-        "| scene | frames | sim CD | sim HD | sim F | sim, no extrinsic: CD / HD / F | paper scene | paper CD | paper HD | paper F | CFAR pts/frame | BEV px/frame | RAH -3 dB width (deg) | BEV width (deg) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scene | frames | sim CD | sim HD | sim F | sim, no extrinsic: CD / HD / F | paper scene | paper CD | paper HD | paper F | CFAR pts/frame | LiDAR pts/frame | BEV px/frame | RAH -3 dB width (deg) | BEV width (deg) | RAH->BEV pixel AUC |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scene, s in report["scenes"].items():
         sim, paper = s["simulated_os_cfar"], s["paper_os_cfar"] or {}
@@ -241,12 +261,12 @@ def realism_markdown(report: dict) -> str:
         lines.append(
             f"| {scene} | {s['frames']} | {_f(sim['chamfer_m'])} | {_f(sim['hausdorff_m'])} | {_f(sim['f_score'])} | {wrong_text} | "
             f"{s['paper_scene'] or '-'} | {_f(paper.get('chamfer_m'))} | {_f(paper.get('hausdorff_m'))} | {_f(paper.get('f_score'))} | "
-            f"{s['os_cfar_points_per_frame']:.0f} | {s['bev_pixels_per_frame']:.0f} | {_f(s['rah_half_power_width_deg'], 1)} | "
-            f"{_f(s['bev_structure_width_deg'], 1)} |"
+            f"{s['os_cfar_points_per_frame']:.0f} | {s['lidar_points_per_frame']:.0f} | {s['bev_pixels_per_frame']:.0f} | "
+            f"{_f(s['rah_half_power_width_deg'], 1)} | {_f(s['bev_structure_width_deg'], 1)} | {_f(s['rah_bev_pixel_auc'], 2)} |"
         )
     a = report["all"]
     lines += [
-        f"| all | {a['frames']} | {_f(a['chamfer_m'])} | {_f(a['hausdorff_m'])} | {_f(a['f_score'])} | | | | | | | | | |",
+        f"| all | {a['frames']} | {_f(a['chamfer_m'])} | {_f(a['hausdorff_m'])} | {_f(a['f_score'])} | | | | | | | | | | | |",
         "",
         f"Array Rayleigh resolution at boresight: {report['array_rayleigh_resolution_deg']:.1f} deg; grid column "
         f"{report['grid_column_deg']:.2f} deg.",
