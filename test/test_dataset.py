@@ -168,6 +168,19 @@ def test_a_bad_run_is_reported_and_the_others_are_kept(tmp_path):
         prepare_recordings(tmp_path / "missing", tmp_path / "x", options())
 
 
+def test_a_single_recording_goes_to_one_split(tmp_path):
+    from radar_diffusion_ros.data.prepare import prepare_bag
+
+    root = tmp_path / "root"
+    simulate_recordings(
+        root, SimulationPlan(kinds=("lab",), sequences_per_kind=1, frames_per_sequence=3, seed=4), "rosbag2", options()
+    )
+    result = prepare_bag(root / "sim_lab_run0", tmp_path / "dataset", store_adc="all", split="test")
+    assert result.frames == {"train": 0, "test": 3}
+    split = DatasetSplit(tmp_path / "dataset", "test")
+    assert split.frames_with_adc().tolist() == [0, 1, 2] and split.meta.sequences[0].id == "sim_lab_run0"
+
+
 def test_voxel_thinning_keeps_one_point_per_voxel():
     points = np.array([[0.01, 0.01, 0.0], [0.02, 0.03, 0.01], [0.2, 0.0, 0.0], [0.21, 0.01, 0.02]], np.float32)
     assert np.array_equal(voxel_thin(points, 0.05), points[[0, 2]])
@@ -212,5 +225,8 @@ def test_worker_processes_give_the_same_dataset(fast, tmp_path):
     simulate_dataset(parallel, PLAN, options(workers=2, preview=False))
     for split in ("train", "test"):
         a, b = DatasetSplit(root, split), DatasetSplit(parallel, split)
-        assert np.array_equal(a.rah, b.rah) and np.array_equal(a.bev, b.bev) and np.array_equal(a.sequence, b.sequence)
+        # Workers run BLAS on one thread: matrix products may round differently from a multi-threaded
+        # parent (int16 samples off by one count at most), so RAHs agree closely rather than bitwise.
+        assert np.abs(np.asarray(a.rah, np.float32) - np.asarray(b.rah, np.float32)).max() < 0.01
+        assert np.array_equal(a.bev, b.bev) and np.array_equal(a.sequence, b.sequence) and np.array_equal(a.stamps, b.stamps)
     assert json.loads(json.dumps(asdict(PLAN))) == read_meta(parallel).provenance["plan"]

@@ -49,6 +49,14 @@ class PrepareError(ValueError):
 
 @dataclass
 class PrepareOptions:
+    """How frames become dataset rows.
+
+    ``workers`` > 1 runs sequences in that many processes with single-threaded BLAS; 1 runs them
+    in this process. The simulator is reproducible from its seeds, bit for bit for a given BLAS
+    thread count (a different count can round a matrix product differently, which moves an int16
+    sample by one count at most).
+    """
+
     grid: PolarGrid = field(default_factory=PolarGrid)
     rah_params: RAHParams = field(default_factory=RAHParams)
     bev_params: BEVParams = field(default_factory=BEVParams)
@@ -495,8 +503,9 @@ def prepare_recordings(
     if not source.exists():
         raise PrepareError(f"{source}: no such file or folder")
     runs = []
+    single = source.is_file() or (source / "metadata.yaml").exists() or (source / "single_chip").is_dir()
     try:
-        found = find_runs(source) if source.is_dir() else []
+        found = [] if single else find_runs(source)
     except RecordingError as exc:
         raise PrepareError(str(exc)) from None
     if found:
