@@ -55,6 +55,23 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "export": ("radar_diffusion_ros.cli.export", "training checkpoint -> ONNX model with the node's metadata"),
     "train-default": ("radar_diffusion_ros.cli.train_default", "teacher, distillation and export of the default model"),
     "benchmark-model": ("radar_diffusion_ros.cli.benchmark_model", "time one model inference: onnxruntime vs torch"),
+    "simulate": (
+        "radar_diffusion_ros.cli.simulate",
+        "simulate ColoRadar-like radar/LiDAR sequences: a training dataset, ROS 1/2 bags or export folders",
+    ),
+    "prepare": (
+        "radar_diffusion_ros.cli.prepare",
+        "ColoRadar (or simulated) recordings -> cached (RAH, BEV) training dataset with the paper's split",
+    ),
+    "benchmark-sim": (
+        "radar_diffusion_ros.cli.benchmark_sim",
+        "simulator frames/s (radar cube + LiDAR scan) and dataset fast-path frames/s",
+    ),
+    "realism": (
+        "radar_diffusion_ros.cli.realism",
+        "OS-CFAR on a simulated test split vs the paper's OS-CFAR column, sparsity and angular smearing",
+    ),
+}
 }
 
 
