@@ -72,7 +72,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "OS-CFAR on a simulated test split vs the paper's OS-CFAR column, sparsity and angular smearing",
     ),
 }
-}
 
 
 class CliError(Exception):
