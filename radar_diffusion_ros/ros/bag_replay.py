@@ -21,7 +21,6 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 
 from .conversions import ConversionError, rclpy_class, to_rclpy
 
@@ -216,11 +215,30 @@ class BagReplayNode(Node):
         time.sleep(0.5)
 
 
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(``--ros-args ... [--]`` sections, everything else): our ``--remap a:=b`` must not reach rcl,
+    which would take a bare ``a:=b`` for a (deprecated) remapping rule of this node."""
+    ros, own = [], []
+    inside = False
+    for arg in argv:
+        if arg == "--ros-args":
+            inside = True
+            ros.append(arg)
+        elif inside and arg == "--":
+            inside = False
+        elif inside:
+            ros.append(arg)
+        else:
+            own.append(arg)
+    return ros, own
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
-    rclpy.init(args=argv)
+    ros_args, own_args = split_ros_args(argv[1:])
+    rclpy.init(args=[argv[0], *ros_args])
     try:
-        args = parse_args(remove_ros_args(argv)[1:])
+        args = parse_args(own_args)
         node = BagReplayNode(args)
     except BagReplayError as exc:
         print(f"bag_replay: error: {exc}", file=sys.stderr)

@@ -1,0 +1,281 @@
+"""Bag replay into the running node, offline bag processing, and rosbags -> rclpy conversion."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from node_helpers import InProcessNode, default_model
+
+from radar_diffusion_ros.data.prepare import SimulationPlan, simulate_recordings
+from radar_diffusion_ros.ros.streaming import StreamClient, local_ros_environment
+
+pytestmark = pytest.mark.ros
+FRAMES = 8
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bags")
+    plan = SimulationPlan(
+        kinds=("hallway",), sequences_per_kind=1, frames_per_sequence=FRAMES, seed=4, test_fraction=0.0
+    )
+    out = {}
+    for fmt in ("rosbag1", "rosbag2"):
+        simulate_recordings(root / fmt, plan, fmt, log=lambda *a, **k: None)
+        paths = sorted(p for p in (root / fmt).iterdir() if p.name != "calib" and not p.name.endswith(".json"))
+        out[fmt] = paths[0]
+    return out
+
+
+def radar_stamps(bag) -> list[float]:
+    from radar_diffusion_ros.ros.bag_replay import open_reader
+
+    reader = open_reader(bag)
+    try:
+        connections = [c for c in reader.connections if c.topic == "/dca_node/data_cube"]
+        stamps = []
+        for connection, _, raw in reader.messages(connections=connections):
+            msg = reader.deserialize(raw, connection.msgtype)
+            stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        return stamps
+    finally:
+        reader.close()
+
+
+def replay(bag, *extra, timeout=120):
+    command = [
+        sys.executable,
+        "-m",
+        "radar_diffusion_ros.ros.bag_replay",
+        str(bag),
+        "--rate",
+        "0.5",
+        "--wait-for-subscribers",
+        "30",
+        "--quiet",
+        *extra,
+    ]
+    return subprocess.run(command, env=local_ros_environment(), capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def running():
+    default_model()
+    node = InProcessNode()
+    client = StreamClient(name="replay_test_client")
+    client.wait_for_node(60)
+    yield node, client
+    client.close()
+    node.close()
+
+
+@pytest.mark.parametrize("fmt", ["rosbag1", "rosbag2"])
+def test_replayed_bag_gives_one_cloud_per_radar_frame(running, bags, fmt):
+    node, client = running
+    with client._lock:
+        client.collected.clouds.clear()
+    result = replay(bags[fmt])
+    assert result.returncode == 0, result.stderr
+    expected = radar_stamps(bags[fmt])
+    assert len(expected) == FRAMES
+    assert client.wait_for_clouds(len(expected), 20), f"{len(client.collected.clouds)} of {len(expected)} clouds"
+    got = sorted(c.stamp_s for c in client.collected.clouds)
+    np.testing.assert_allclose(got, expected, atol=1e-6)
+
+
+def test_replay_publishes_clock_tf_lidar_and_remaps(bags):
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import PointCloud2
+    from tf2_msgs.msg import TFMessage
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("replay_topics_probe", context=context)
+    got = {"clock": [], "tf": [], "lidar": []}
+    node.create_subscription(Clock, "/clock", got["clock"].append, 50)
+    node.create_subscription(TFMessage, "/tf", got["tf"].append, 50)
+    node.create_subscription(PointCloud2, "/remapped/points", got["lidar"].append, 50)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "radar_diffusion_ros.ros.bag_replay",
+            str(bags["rosbag1"]),
+            "--rate",
+            "2",
+            "--quiet",
+            "--remap",
+            "/os1_cloud_node/points:=/remapped/points",
+        ],
+        env=local_ros_environment(),
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while process.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.05)
+        assert process.returncode == 0, process.stderr.read()
+    finally:
+        if process.poll() is None:
+            process.kill()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert got["clock"] and got["tf"] and got["lidar"], {k: len(v) for k, v in got.items()}
+    clock = [c.clock.sec + c.clock.nanosec * 1e-9 for c in got["clock"]]
+    assert all(b >= a for a, b in zip(clock, clock[1:]))
+    assert got["tf"][0].transforms and got["lidar"][0].width > 1000
+
+
+def test_replay_start_and_duration_select_a_window(bags):
+    import rclpy
+
+    stamps = radar_stamps(bags["rosbag2"])
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    from dca1000_device.msg import RadarCubeMsg
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    node = rclpy.create_node("replay_window_probe", context=context)
+    got = []
+    node.create_subscription(
+        RadarCubeMsg, "/dca_node/data_cube", got.append, QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "radar_diffusion_ros.ros.bag_replay",
+            str(bags["rosbag2"]),
+            "--quiet",
+            "--start",
+            "0.25",
+            "--duration",
+            "0.3",
+            "--wait-for-subscribers",
+            "20",
+            "--topics",
+            "/dca_node/data_cube",
+        ],
+        env=local_ros_environment(),
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while process.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    from radar_diffusion_ros.ros.bag_replay import open_reader
+
+    reader = open_reader(bags["rosbag2"])
+    start = reader.start_time * 1e-9
+    reader.close()
+    window = [s for s in stamps if start + 0.25 - 0.02 <= s <= start + 0.55 + 0.02]
+    assert 1 <= len(got) <= len(window) + 1, (len(got), window)
+
+
+def test_replay_of_a_missing_bag_fails_clearly(tmp_path):
+    result = replay(tmp_path / "nope.bag", timeout=30)
+    assert result.returncode == 1 and "no such bag" in result.stderr
+
+
+def test_process_writes_dense_and_cfar_clouds_to_a_readable_mcap(bags, tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.data.rosmsgs import ros2_typestore
+
+    default_model()
+    out = tmp_path / "processed"
+    assert (
+        main(
+            [
+                "process",
+                str(bags["rosbag1"]),
+                "--out",
+                str(out),
+                "--cfar",
+                "--quiet",
+                "--copy-topics",
+                "/os1_cloud_node/points",
+            ]
+        )
+        == 0
+    )
+    assert (out / "metadata.yaml").is_file() and list(out.glob("*.mcap"))
+    with AnyReader([out], default_typestore=ros2_typestore()) as reader:
+        topics = {c.topic: c for c in reader.connections}
+        assert {"/radar/dense_points", "/radar/cfar_points", "/os1_cloud_node/points"} <= set(topics)
+        dense = [
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages(connections=[topics["/radar/dense_points"]])
+        ]
+        cfar = [
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages(connections=[topics["/radar/cfar_points"]])
+        ]
+    assert len(dense) == len(cfar) == FRAMES
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in dense]
+    np.testing.assert_allclose(stamps, radar_stamps(bags["rosbag1"]), atol=1e-6)
+    cloud = dense[-1]
+    assert cloud.point_step == 16 and cloud.width > 0 and [f.name for f in cloud.fields] == ["x", "y", "z", "intensity"]
+    points = np.frombuffer(cloud.data.tobytes(), dtype=np.float32).reshape(-1, 4)
+    assert np.all(np.hypot(points[:, 0], points[:, 1]) <= 16.0)
+
+
+def test_process_refuses_bags_without_radar(tmp_path, bags, capsys):
+    from radar_diffusion_ros.cli import main
+
+    status = main(["process", str(bags["rosbag1"]), "--out", str(tmp_path / "x"), "--radar-topic", "/nothing"])
+    assert status == 2 and "no /nothing topic" in capsys.readouterr().err
+
+
+def test_rosbags_to_rclpy_conversion(bags):
+    from dca1000_device.msg import RadarCubeMsg
+    from sensor_msgs.msg import PointCloud2
+    from tf2_msgs.msg import TFMessage
+
+    from radar_diffusion_ros.ros.bag_replay import open_reader
+    from radar_diffusion_ros.ros.conversions import rclpy_class, to_rclpy
+
+    assert rclpy_class("dca1000_device/msg/RadarCubeMsg") is RadarCubeMsg and rclpy_class("nope/msg/X") is None
+    reader = open_reader(bags["rosbag1"])
+    try:
+        seen = set()
+        for connection, _, raw in reader.messages():
+            if connection.topic in seen:
+                continue
+            seen.add(connection.topic)
+            source = reader.deserialize(raw, connection.msgtype)
+            converted = to_rclpy(source, rclpy_class(connection.msgtype))
+            if isinstance(converted, RadarCubeMsg):
+                np.testing.assert_array_equal(np.frombuffer(converted.samples, np.int16), source.samples)
+                assert converted.header.stamp.sec == source.header.stamp.sec and converted.num_tx == 3
+            elif isinstance(converted, PointCloud2):
+                assert bytes(converted.data) == source.data.tobytes() and converted.width == source.width
+            elif isinstance(converted, TFMessage):
+                assert len(converted.transforms) == len(source.transforms)
+                assert converted.transforms[0].transform.rotation.w == pytest.approx(
+                    source.transforms[0].transform.rotation.w
+                )
+    finally:
+        reader.close()
+    assert {"/dca_node/data_cube", "/os1_cloud_node/points", "/tf"} <= seen
