@@ -1,6 +1,7 @@
 # dca1000_bridge on a real AWR1843BOOST + DCA1000EVM with TI's default network set-up
 # (host 192.168.33.30, FPGA 192.168.33.180). Set radar_port to the radar's CLI UART and
-# radar_cfg to your mmWave CLI .cfg (default: the packaged xwr18xx example), then:
+# radar_cfg to your mmWave CLI .cfg (default: the packaged awr1843_coloradar.cfg, the ColoRadar
+# waveform the default model was trained on), then:
 #   ros2 run radar_diffusion_ros dca1000_bridge --ros-args --params-file <this file>
 dca1000_bridge:
   ros__parameters:

@@ -13,6 +13,8 @@ DEFAULT_WAVEFORM_CFG = COLORADAR_SINGLE_CHIP_DIR / "waveform_cfg.txt"
 DEFAULT_ANTENNA_CFG = COLORADAR_SINGLE_CHIP_DIR / "antenna_cfg.txt"
 DEFAULT_COUPLING_CALIB = COLORADAR_SINGLE_CHIP_DIR / "coupling_calib.txt"
 EXAMPLE_TI_CFG = CALIB_DIR / "ti" / "xwr18xx_range_example.cfg"
+# The ColoRadar waveform as a mmWave CLI configuration (the default model was trained on it).
+COLORADAR_TI_CFG = CALIB_DIR / "ti" / "awr1843_coloradar.cfg"
 
 # Copies of the message definitions (interfaces/dca1000_device/msg), for rosbags typestores.
 MESSAGE_DEFINITIONS_DIR = PACKAGE_DIR / "interfaces"

@@ -51,6 +51,7 @@ def make_node(context, values):
 
     from radar_diffusion_ros.ros.bridge import Dca1000BridgeNode
 
+    values = {"radar_cfg": str(resources.EXAMPLE_TI_CFG), **values}
     overrides = [Parameter(name, value=value) for name, value in values.items()]
     return Dca1000BridgeNode(context=context, parameter_overrides=overrides)
 
@@ -163,7 +164,7 @@ def test_entry_point_fails_naming_the_rejected_cfg_line(capsys):
     )
     emulator.start()
     try:
-        args = ["dca1000_bridge", "--ros-args"]
+        args = ["dca1000_bridge", "--ros-args", "-p", f"radar_cfg:={resources.EXAMPLE_TI_CFG}"]
         for name, value in loopback_parameters(emulator, data_port).items():
             args += ["-p", f"{name}:={value}"]
         assert bridge.main(args) == 1

@@ -42,9 +42,9 @@ _STRING, _BOOL, _INT, _DOUBLE = (
 # name: (default, type, description, read_only, range)
 PARAMETERS: dict[str, tuple] = {
     "radar_cfg": (
-        str(resources.EXAMPLE_TI_CFG),
+        str(resources.COLORADAR_TI_CFG),
         _STRING,
-        "TI mmWave CLI .cfg of the radar (sent over its UART)",
+        "TI mmWave CLI .cfg of the radar (sent over its UART); default: the ColoRadar waveform the default model expects",
         True,
         None,
     ),
