@@ -1,0 +1,84 @@
+"""The whole chain on loopback: DCA1000 emulator -> dca1000_bridge -> radar_diffusion_node -> clouds."""
+
+from __future__ import annotations
+
+import socket
+import threading
+
+import numpy as np
+import pytest
+import rclpy
+from node_helpers import InProcessNode, default_model, simulated_sequence, wait_until
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from radar_diffusion_ros import resources
+from radar_diffusion_ros.dca1000.emulator import Dca1000Emulator, FrameSource
+from radar_diffusion_ros.radar.config import Waveform
+from radar_diffusion_ros.ros.streaming import StreamClient
+
+pytestmark = pytest.mark.ros
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_bridge_frames_reach_the_node_and_come_out_as_clouds():
+    default_model()
+    waveform = Waveform.from_ti_cfg(resources.COLORADAR_TI_CFG)
+    _, frames = simulated_sequence("mine", seed=8, num_frames=6)
+    samples = [f.samples for f in frames]
+    source = FrameSource(waveform=waveform, count=len(samples), get=lambda i: samples[i % len(samples)], name="simulated mine")
+    data_port = free_udp_port()
+    emulator = Dca1000Emulator(source, data_port=data_port, fps=4.0, radar_uart=True, max_frames=len(samples))
+    emulator.start()
+    node = InProcessNode()
+    client = StreamClient(name="bridge_chain_client")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    from radar_diffusion_ros.ros.bridge import Dca1000BridgeNode
+
+    parameters = {
+        "host_ip": "127.0.0.1",
+        "fpga_ip": "127.0.0.1",
+        "config_port": 0,
+        "fpga_config_port": emulator.config_address[1],
+        "data_port": data_port,
+        "radar_port": emulator.radar_port,
+        "frame_id": "radar",
+    }
+    bridge = None
+    try:
+        client.wait_for_node(60)
+        bridge = Dca1000BridgeNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()])
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(bridge)
+        spinning = threading.Event()
+        spinning.set()
+
+        def spin():
+            while spinning.is_set():
+                executor.spin_once(timeout_sec=0.05)
+
+        thread = threading.Thread(target=spin, daemon=True)
+        thread.start()
+        assert wait_until(lambda: len(emulator.sent) >= len(samples), 30), f"emulator sent {len(emulator.sent)} frames"
+        assert client.wait_for_clouds(len(samples), 30), f"{len(client.collected.clouds)} clouds of {len(samples)} frames"
+        clouds = client.collected.clouds
+        assert all(c.frame_id == "radar" and len(c.points) > 0 for c in clouds)
+        stamps = [c.stamp_s for c in clouds]
+        assert np.all(np.diff(stamps) > 0)  # host time at each frame's first packet
+        assert node.node.monitor.rejected == 0
+        spinning.clear()
+        thread.join(timeout=5)
+        executor.shutdown()
+    finally:
+        if bridge is not None:
+            bridge.destroy_node()
+        rclpy.shutdown(context=context)
+        emulator.stop()
+        client.close()
+        node.close()
