@@ -1,17 +1,18 @@
 """Launch radar_diffusion_node with the installed parameter file (full ROS 2 installs).
 
-    ros2 launch radar_diffusion_ros radar_diffusion.launch.py
-    ros2 launch radar_diffusion_ros radar_diffusion.launch.py params_file:=/path/to/my.yaml with_bridge:=true
+ros2 launch radar_diffusion_ros radar_diffusion.launch.py
+ros2 launch radar_diffusion_ros radar_diffusion.launch.py params_file:=/path/to/my.yaml with_bridge:=true
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from launch import LaunchDescription
 
 
 def generate_launch_description():
