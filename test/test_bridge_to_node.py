@@ -31,7 +31,9 @@ def test_bridge_frames_reach_the_node_and_come_out_as_clouds():
     waveform = Waveform.from_ti_cfg(resources.COLORADAR_TI_CFG)
     _, frames = simulated_sequence("mine", seed=8, num_frames=6)
     samples = [f.samples for f in frames]
-    source = FrameSource(waveform=waveform, count=len(samples), get=lambda i: samples[i % len(samples)], name="simulated mine")
+    source = FrameSource(
+        waveform=waveform, count=len(samples), get=lambda i: samples[i % len(samples)], name="simulated mine"
+    )
     data_port = free_udp_port()
     emulator = Dca1000Emulator(source, data_port=data_port, fps=4.0, radar_uart=True, max_frames=len(samples))
     emulator.start()
@@ -53,7 +55,9 @@ def test_bridge_frames_reach_the_node_and_come_out_as_clouds():
     bridge = None
     try:
         client.wait_for_node(60)
-        bridge = Dca1000BridgeNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()])
+        bridge = Dca1000BridgeNode(
+            context=context, parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()]
+        )
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(bridge)
         spinning = threading.Event()
@@ -66,7 +70,9 @@ def test_bridge_frames_reach_the_node_and_come_out_as_clouds():
         thread = threading.Thread(target=spin, daemon=True)
         thread.start()
         assert wait_until(lambda: len(emulator.sent) >= len(samples), 30), f"emulator sent {len(emulator.sent)} frames"
-        assert client.wait_for_clouds(len(samples), 30), f"{len(client.collected.clouds)} clouds of {len(samples)} frames"
+        assert client.wait_for_clouds(len(samples), 30), (
+            f"{len(client.collected.clouds)} clouds of {len(samples)} frames"
+        )
         clouds = client.collected.clouds
         assert all(c.frame_id == "radar" and len(c.points) > 0 for c in clouds)
         stamps = [c.stamp_s for c in clouds]
