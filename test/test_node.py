@@ -290,3 +290,27 @@ def test_main_exits_with_status_1_and_one_line(tmp_path, capfd):
     assert status == 1
     err = capfd.readouterr().err.strip().splitlines()
     assert err[-1].startswith("radar_diffusion_node: error: model:") and "not found" in err[-1]
+
+
+def test_optional_cfar_cloud_and_32fc1_images_switch_on_at_run_time(running, sequence):
+    node, client = running
+    _, frames = sequence
+    with client._lock:
+        client.collected.cfar_clouds.clear()
+        client.collected.rah_images.clear()
+        client.collected.bev_images.clear()
+    stream_and_collect(client, frames[:2], rate_hz=4.0)
+    assert not client.collected.cfar_clouds and not client.collected.rah_images  # off by default
+    results = set_parameters(client, publish_cfar=True, publish_images=True)
+    assert all(r.successful for r in results)
+    try:
+        stamps = stream_and_collect(client, frames[:3], rate_hz=2.0)
+        assert wait_until(lambda: len(client.collected.cfar_clouds) >= 3 and len(client.collected.bev_images) >= 3, 15)
+        cfar = client.collected.cfar_clouds[-1]
+        assert cfar.stamp_s == pytest.approx(stamps[-1]) and 0 < len(cfar.points) < 2000
+        for image in (client.collected.rah_images[-1], client.collected.bev_images[-1]):
+            assert (image.encoding, image.height, image.width, image.step) == ("32FC1", 128, 128, 512)
+            values = np.frombuffer(bytes(image.data), dtype=np.float32)
+            assert np.all((values >= 0) & (values <= 1))
+    finally:
+        set_parameters(client, publish_cfar=False, publish_images=False)

@@ -1,0 +1,73 @@
+"""The paper's metrics against hand-computed cases, and the documented empty-cloud handling."""
+
+import math
+
+import numpy as np
+import pytest
+
+from radar_diffusion_ros.eval.metrics import FrameMetrics, frame_metrics, summarize
+
+
+def test_hand_computed_chamfer_hausdorff_and_f_score():
+    gt = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    pred = np.array([[0.0, 0.05], [1.0, 0.3], [5.0, 0.0]])
+    # GT -> pred nearest: 0.05, 0.3, dist((2,0),(1,0.3)) = sqrt(1.09); pred -> GT: 0.05, 0.3, 3.0
+    gt_to_pred = [0.05, 0.3, math.sqrt(1.09)]
+    pred_to_gt = [0.05, 0.3, 3.0]
+    m = frame_metrics(pred, gt)
+    assert m.chamfer_m == pytest.approx(np.mean(gt_to_pred) + np.mean(pred_to_gt))
+    assert m.hausdorff_m == pytest.approx(3.0)
+    # Within 0.1 m: precision 1/3 (only (0, 0.05)), recall 1/3.
+    assert m.precision == pytest.approx(1 / 3) and m.recall == pytest.approx(1 / 3)
+    assert m.f_score == pytest.approx(1 / 3)
+    assert (m.num_predicted, m.num_ground_truth) == (3, 3)
+
+
+def test_identical_clouds_and_asymmetric_sizes():
+    cloud = np.random.default_rng(0).uniform(-5, 5, (50, 3))
+    m = frame_metrics(cloud, cloud)
+    assert (m.chamfer_m, m.hausdorff_m, m.f_score) == (0.0, 0.0, 1.0)
+    # One far-away extra prediction: precision drops to 50/51, recall stays 1, HD = its distance.
+    extra = np.vstack([cloud, [[100.0, 0.0, 0.0]]])
+    m = frame_metrics(extra, cloud)
+    assert m.recall == 1.0 and m.precision == pytest.approx(50 / 51)
+    assert m.f_score == pytest.approx(2 * (50 / 51) / (1 + 50 / 51))
+    assert m.hausdorff_m == pytest.approx(np.min(np.hypot(cloud[:, 0] - 100, cloud[:, 1])))
+    # Only x and y count (the paper's 2-D evaluation).
+    lifted = cloud.copy()
+    lifted[:, 2] += 7.0
+    assert frame_metrics(lifted, cloud).chamfer_m == 0.0
+
+
+def test_threshold_is_inclusive_at_one_decimetre():
+    m = frame_metrics(np.array([[0.1, 0.0]]), np.array([[0.0, 0.0]]))
+    assert m.f_score == 1.0
+    m = frame_metrics(np.array([[0.1001, 0.0]]), np.array([[0.0, 0.0]]))
+    assert m.f_score == 0.0
+
+
+def test_empty_clouds_are_counted_not_dropped():
+    gt = np.array([[1.0, 1.0]])
+    empty = np.zeros((0, 4))
+    no_pred = frame_metrics(empty, gt)
+    assert math.isnan(no_pred.chamfer_m) and math.isnan(no_pred.hausdorff_m)
+    assert no_pred.f_score == 0.0 and no_pred.empty_prediction and not no_pred.empty_ground_truth
+    no_gt = frame_metrics(gt, empty)
+    assert no_gt.f_score == 0.0 and no_gt.empty_ground_truth
+    both = frame_metrics(empty, empty)
+    assert math.isnan(both.f_score)
+    good = frame_metrics(gt, gt)
+    summary = summarize([good, no_pred, no_gt, both])
+    assert summary.num_frames == 4
+    assert summary.empty_prediction == 2 and summary.empty_ground_truth == 2
+    assert summary.chamfer_m == 0.0  # defined only for the one non-empty frame
+    assert summary.f_score == pytest.approx((1.0 + 0.0 + 0.0) / 3)  # zeros kept, the undefined one left out
+    assert summary.mean_predicted_points == pytest.approx((1 + 0 + 1 + 0) / 4)
+
+
+def test_summary_of_nothing_and_bad_shapes():
+    s = summarize([])
+    assert s.num_frames == 0 and math.isnan(s.chamfer_m)
+    with pytest.raises(ValueError):
+        frame_metrics(np.zeros((3,)), np.zeros((2, 2)) + 1)
+    assert isinstance(frame_metrics(np.ones((2, 2)), np.ones((2, 2))), FrameMetrics)
