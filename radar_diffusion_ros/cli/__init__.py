@@ -46,6 +46,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.benchmark",
         "per-stage pipeline latency (default model and paper preset) with ratios, as Markdown",
     ),
+    "model-card": (
+        "radar_diffusion_ros.cli.model_card",
+        "install a train-default run as the packaged default model with its card, evaluation and spot check",
+    ),
     "evaluate": (
         "radar_diffusion_ros.cli.evaluate",
         "paper Table I metrics (OS-CFAR, EDM, CD) and Chamfer CDFs on a dataset or bag",

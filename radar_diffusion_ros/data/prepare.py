@@ -234,39 +234,56 @@ def _run_recording(task: dict, options: PrepareOptions, out) -> dict:
     }
 
 
-def _run_simulation(task: dict, options: PrepareOptions, out) -> dict:
+def sequence_simulator(task: dict):
+    """The SequenceSimulator of one planned sequence (``SimulationPlan.sequences()`` entry or the
+    ``provenance["simulation"]`` record of a simulated dataset)."""
     from .scene import make_scene
     from .simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
-    sim = SequenceSimulator(
+    return SequenceSimulator(
         make_scene(task["kind"], task["scene_seed"]),
         task["seed"],
-        radar_params=RadarSimParams(**task["radar_params"]),
-        lidar_params=LidarSimParams(**task["lidar_params"]),
-        params=SequenceParams(**task["sequence_params"]),
+        radar_params=RadarSimParams(**task.get("radar_params", {})),
+        lidar_params=LidarSimParams(**task.get("lidar_params", {})),
+        params=SequenceParams(**task.get("sequence_params", {})),
     )
+
+
+def simulate_frame(sim, processor: FrameProcessor, options: PrepareOptions, index: int, scan_cache: dict | None = None):
+    """Dataset row ``index`` of a simulated sequence: ``(frame, rah, bev, lidar)``, or None if unpaired.
+
+    The fast path of ``simulate_dataset`` uses exactly this, so a row can be regenerated alone.
+    """
+    scan_cache = {} if scan_cache is None else scan_cache
+    t_radar = float(sim.radar_times_s[index])
+    j = int(np.argmin(np.abs(sim.lidar_times_s - t_radar)))
+    if abs(sim.lidar_times_s[j] - t_radar) > options.max_pair_offset_s:
+        return None
+    if j not in scan_cache:
+        scan_cache.clear()
+        scan_cache[j] = sim.lidar_scan(j).points
+    frame = sim.radar_frame(index)
+    transform = None
+    if options.motion_compensation:
+        transform = sim.radar_pose(t_radar).inverse() @ sim.lidar_pose(float(sim.lidar_times_s[j]))
+    rah, bev, lidar = processor.process(frame.samples, sim.radar.config.waveform, scan_cache[j], transform)
+    return frame, rah, bev, lidar
+
+
+def _run_simulation(task: dict, options: PrepareOptions, out) -> dict:
+    sim = sequence_simulator(task)
     processor = FrameProcessor(sim.radar.config, sim.rig, options)
     waveform = sim.radar.config.waveform
-    max_offset = options.max_pair_offset_s
     chunk = _Chunk()
     scan_cache: dict[int, np.ndarray] = {}
     count = 0
     unpaired = 0
     for i in range(len(sim.radar_times_s)):
-        t_radar = float(sim.radar_times_s[i])
-        j = int(np.argmin(np.abs(sim.lidar_times_s - t_radar)))
-        if abs(sim.lidar_times_s[j] - t_radar) > max_offset:
+        row = simulate_frame(sim, processor, options, i, scan_cache)
+        if row is None:
             unpaired += 1
             continue
-        if j not in scan_cache:
-            scan_cache.clear()
-            scan_cache[j] = sim.lidar_scan(j).points
-        frame = sim.radar_frame(i)
-        transform = None
-        if options.motion_compensation:
-            t_lidar = float(sim.lidar_times_s[j])
-            transform = sim.radar_pose(t_radar).inverse() @ sim.lidar_pose(t_lidar)
-        rah, bev, lidar = processor.process(frame.samples, waveform, scan_cache[j], transform)
+        frame, rah, bev, lidar = row
         adc = frame.samples if options.keeps_adc(task["split"], i) else None
         chunk.add(i, frame.stamp_ns * 1e-9, rah, bev, lidar, adc)
         count += 1

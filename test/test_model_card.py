@@ -1,0 +1,64 @@
+"""The shipped default model: files, metadata, card, and the card's numbers reproduced."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from radar_diffusion_ros import resources
+
+
+@pytest.fixture(scope="module")
+def evaluation():
+    for path in (
+        resources.DEFAULT_MODEL,
+        resources.DEFAULT_TEACHER_MODEL,
+        resources.MODELS_DIR / "MODEL_CARD.md",
+        resources.MODELS_DIR / "evaluation.json",
+    ):
+        if not path.is_file():
+            pytest.fail(f"{path} is missing: the default model is not installed (radar-diffusion model-card)")
+    return json.loads((resources.MODELS_DIR / "evaluation.json").read_text())
+
+
+def test_shipped_files_metadata_and_size(evaluation):
+    from radar_diffusion_ros.model.runner import read_metadata
+
+    assert resources.DEFAULT_MODEL.stat().st_size <= 30e6
+    cd, edm = read_metadata(resources.DEFAULT_MODEL), read_metadata(resources.DEFAULT_TEACHER_MODEL)
+    assert (cd.kind, edm.kind, cd.preset) == ("consistency", "edm", "small")
+    assert cd.grid.shape == (128, 128) and cd.rah_params, "the model must carry the RAH parameters of its training data"
+    assert cd.training and cd.loss and cd.source_revision
+    from radar_diffusion_ros.model.runner import file_sha256
+
+    assert evaluation["model_sha256"] == file_sha256(resources.DEFAULT_MODEL)
+
+
+def test_card_states_command_time_hardware_and_the_evaluation(evaluation):
+    card = (resources.MODELS_DIR / "MODEL_CARD.md").read_text()
+    assert "train-default" in card and "h wall clock" in card and "CPU" in card
+    assert "OS-CFAR" in card and "CD (1 step)" in card and "Targets" in card and "tuning" in card.lower()
+    cd = evaluation["test_split"]["CD (1 step)"]["all"]
+    assert f"{cd['chamfer_m']:.3f}" in card and f"{cd['f_score']:.3f}" in card
+
+
+@pytest.mark.slow
+def test_spot_check_numbers_reproduce_from_the_seeds(evaluation):
+    from radar_diffusion_ros.eval.spot_check import evaluate_rows, regenerate
+    from radar_diffusion_ros.model.runner import ConsistencyRunner, EDMRunner
+
+    spot = evaluation["spot_check"]
+    rows, options = regenerate(spot["record"], spot["frames"])
+    metrics = evaluate_rows(
+        rows,
+        options,
+        spot["cfar_params"],
+        ConsistencyRunner(resources.DEFAULT_MODEL),
+        EDMRunner(resources.DEFAULT_TEACHER_MODEL),
+        spot["teacher_steps"],
+    )
+    assert set(metrics) == set(spot["metrics"])
+    for method, expected in spot["metrics"].items():
+        for key in ("chamfer_m", "hausdorff_m", "f_score"):
+            assert metrics[method][key] == pytest.approx(expected[key], rel=0.03, abs=0.01), (method, key)
