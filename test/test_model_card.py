@@ -45,14 +45,23 @@ def test_card_states_command_time_hardware_and_the_evaluation(evaluation):
 
 @pytest.mark.slow
 def test_spot_check_numbers_reproduce_from_the_seeds(evaluation):
-    from radar_diffusion_ros.eval.spot_check import evaluate_rows, regenerate
+    import numpy as np
+
+    from radar_diffusion_ros.eval.spot_check import evaluate_rows, regenerate, unpack_bev
+    from radar_diffusion_ros.grid import PolarGrid
     from radar_diffusion_ros.model.runner import ConsistencyRunner, EDMRunner
 
     spot = evaluation["spot_check"]
-    rows, options = regenerate(spot["record"], spot["frames"])
+    grid = PolarGrid.from_dict(spot["record"]["grid"])
+    samples, rahs = regenerate(spot["record"], spot["frames"])
+    bevs = np.stack([unpack_bev(text, grid.shape) for text in spot["bev_targets"]])
+    assert len(samples) == len(rahs) == len(bevs) == len(spot["frames"])
     metrics = evaluate_rows(
-        rows,
-        options,
+        samples,
+        rahs,
+        bevs,
+        grid,
+        spot["record"]["rah_params"],
         spot["cfar_params"],
         ConsistencyRunner(resources.DEFAULT_MODEL),
         EDMRunner(resources.DEFAULT_TEACHER_MODEL),
@@ -61,4 +70,4 @@ def test_spot_check_numbers_reproduce_from_the_seeds(evaluation):
     assert set(metrics) == set(spot["metrics"])
     for method, expected in spot["metrics"].items():
         for key in ("chamfer_m", "hausdorff_m", "f_score"):
-            assert metrics[method][key] == pytest.approx(expected[key], rel=0.03, abs=0.01), (method, key)
+            assert metrics[method][key] == pytest.approx(expected[key], rel=0.01, abs=0.005), (method, key)

@@ -56,8 +56,10 @@ def targets(summary: dict, cd_name: str, edm_name: str | None) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from ..data.dataset import DatasetError, read_meta
-    from ..eval.spot_check import choose_frames, evaluate_rows, provenance_record, regenerate
+    from ..eval.spot_check import choose_frames, dataset_rows, evaluate_rows, provenance_record, regenerate
     from ..model.runner import ConsistencyRunner, EDMRunner, ModelError
 
     recipe_path = args.run / "recipe.json"
@@ -87,8 +89,15 @@ def run(args: argparse.Namespace) -> int:
     record = provenance_record(meta)
     frames = choose_frames(meta)
     print(f"spot check: regenerating {len(frames)} test frames from the dataset's seeds ...", flush=True)
-    rows, options = regenerate(record, frames)
-    spot = evaluate_rows(rows, options, cfar_params, model, teacher, args.teacher_steps)
+    samples, rahs = regenerate(record, frames)
+    stored_rahs, bevs = dataset_rows(args.dataset, frames)
+    if not np.array_equal(rahs, stored_rahs):
+        raise CliError(
+            f"regenerated RAHs differ from {args.dataset}'s rows (max {np.abs(rahs.astype(float) - stored_rahs).max():.4f})"
+        )
+    spot = evaluate_rows(
+        samples, rahs, bevs, meta.grid, meta.rah_params, cfar_params, model, teacher, args.teacher_steps
+    )
     summary = report["summary"]
     cd_name = next(k for k in summary if k.startswith("CD"))
     edm_name = next((k for k in summary if k.startswith("EDM")), None)
@@ -180,8 +189,9 @@ def run(args: argparse.Namespace) -> int:
         "",
         "## Spot check (reproducible without the dataset)",
         "",
-        f"{len(frames)} test frames (the first test sequence of each scene kind, every 20th frame), simulated again",
-        "from the dataset's seeds; `test/test_model_card.py` regenerates them and checks these numbers.",
+        f"{len(frames)} test frames (the first test sequence of each scene kind, every 20th frame): their radar frames and",
+        "RAHs are simulated again, bit for bit, from the dataset's seeds, their BEV targets are in evaluation.json;",
+        "`test/test_model_card.py` regenerates them and checks these numbers.",
         "",
         "| method | CD (m) | HD (m) | F-score |",
         "| --- | ---: | ---: | ---: |",

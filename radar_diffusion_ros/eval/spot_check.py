@@ -1,13 +1,19 @@
 """A reproducible subset of a simulated test split, regenerated from the dataset's provenance.
 
 The shipped model's card states its metrics on the whole simulated test split and, in
-``evaluation.json``, on a handful of test frames named by (sequence, frame). Those frames can be
-simulated again from the seeds recorded in the dataset (``data/prepare.py`` builds each row with
-``simulate_frame``), so anyone, CI included, can check the card's numbers without the 10,000-frame
-dataset.
+``evaluation.json``, on a handful of test frames named by (sequence, frame). Their radar frames
+and RAHs are simulated again, bit for bit, from the seeds recorded in the dataset
+(``data/prepare.py`` builds each row with ``simulate_frame``; regeneration runs in a spawned
+process with single-threaded BLAS, like the dataset's workers). Their BEV targets are stored in
+``evaluation.json`` (bit-packed): Patchwork++ adapts to the scans it has seen, so a target depends
+on the frames before it and cannot be rebuilt from one frame alone. Anyone, CI included, can then
+check the card's numbers without the 10,000-frame dataset.
 """
 
 from __future__ import annotations
+
+import base64
+import os
 
 import numpy as np
 
@@ -44,8 +50,7 @@ def provenance_record(meta) -> dict:
     }
 
 
-def regenerate(record: dict, frames: list[dict]):
-    """``[(frame spec, int16 samples, rah, bev)]`` simulated again from the provenance record."""
+def _regenerate_here(record: dict, frames: list[dict]):
     plan = SimulationPlan(**record["plan"])
     specs = {spec["name"]: spec for spec in plan.sequences()}
     bev_record = dict(record["bev_params"])
@@ -59,7 +64,7 @@ def regenerate(record: dict, frames: list[dict]):
         progress=False,
         preview=False,
     )
-    rows = []
+    samples, rahs = [], []
     simulators = {}
     for item in frames:
         name = item["sequence"]
@@ -70,38 +75,104 @@ def regenerate(record: dict, frames: list[dict]):
         row = simulate_frame(sim, processor, options, int(item["frame"]))
         if row is None:
             raise ValueError(f"{name} frame {item['frame']} has no LiDAR scan within the pairing offset")
-        frame, rah, bev, _ = row
-        rows.append((item, frame.samples, rah, bev))
-    return rows, options
+        frame, rah, _, _ = row
+        samples.append(frame.samples)
+        rahs.append(rah.astype(np.float16))
+    return np.stack(samples), np.stack(rahs)
+
+
+def _worker(record, frames, queue) -> None:
+    try:
+        queue.put(("ok", _regenerate_here(record, frames)))
+    except Exception as exc:  # reported to the parent
+        queue.put(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def regenerate(record: dict, frames: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """Int16 radar samples ``[N, S]`` and RAHs ``[N, H, W]`` (float16, as stored in datasets) of ``frames``.
+
+    Runs in a spawned process with one BLAS thread, as the dataset was made, so the rows are exact.
+    """
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    queue = context.Queue()
+    keys = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: "1" for k in keys})
+    try:
+        process = context.Process(target=_worker, args=(record, frames, queue), daemon=True)
+        process.start()
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+    status, payload = queue.get(timeout=600)
+    process.join(timeout=30)
+    if status != "ok":
+        raise RuntimeError(f"spot-check regeneration failed: {payload}")
+    return payload
+
+
+def pack_bev(bev: np.ndarray) -> str:
+    return base64.b64encode(np.packbits(np.asarray(bev) > 0.5).tobytes()).decode("ascii")
+
+
+def unpack_bev(text: str, shape: tuple[int, int]) -> np.ndarray:
+    bits = np.unpackbits(np.frombuffer(base64.b64decode(text), dtype=np.uint8))[: shape[0] * shape[1]]
+    return bits.reshape(shape).astype(np.float32)
+
+
+def dataset_rows(root, frames: list[dict]):
+    """The stored RAH and BEV of ``frames`` in a dataset's test split."""
+    from ..data.dataset import DatasetSplit
+
+    split = DatasetSplit(root, "test")
+    ids = [s.id for s in split.meta.sequences]
+    sequence, frame = np.asarray(split.sequence), np.asarray(split.frame)
+    rahs, bevs = [], []
+    for item in frames:
+        rows = np.flatnonzero((sequence == ids.index(item["sequence"])) & (frame == int(item["frame"])))
+        if rows.size != 1:
+            raise ValueError(f"{root}: test split has no single row for {item}")
+        rahs.append(np.asarray(split.rah[rows[0]]))
+        bevs.append(np.asarray(split.bev[rows[0]], dtype=np.float32))
+    return np.stack(rahs), np.stack(bevs)
 
 
 def evaluate_rows(
-    rows, options: PrepareOptions, cfar_params: dict, model_runner, teacher_runner=None, teacher_steps: int = 18
+    samples,
+    rahs,
+    bevs,
+    grid: PolarGrid,
+    rah_params: dict,
+    cfar_params: dict,
+    model_runner,
+    teacher_runner=None,
+    teacher_steps: int = 18,
 ):
-    """Per-method summaries (dicts) on regenerated rows, the same way ``radar-diffusion evaluate`` scores them."""
-    from ..data.simulator import RadarSimulator
-
-    config = RadarSimulator().config
+    """Per-method summaries (dicts), scored as ``radar-diffusion evaluate`` scores them."""
+    from ..radar.config import RadarConfig
     from ..radar.rah import RAHBuilder
 
-    detector = OSCFARDetector(RAHBuilder(config, options.grid, options.rah_params), OSCFARParams(**cfar_params))
+    config = RadarConfig.coloradar()
+    detector = OSCFARDetector(RAHBuilder(config, grid, RAHParams.from_dict(rah_params)), OSCFARParams(**cfar_params))
     metrics = {"OS-CFAR": [], "CD (1 step)": []}
+    teacher_name = f"EDM (Heun {teacher_steps})"
     if teacher_runner is not None:
-        metrics[f"EDM (Heun {teacher_steps})"] = []
-    for _, samples, rah, bev in rows:
-        truth = ground_truth_points(bev, options.grid)
-        cube = samples_to_cube(samples, config.waveform)
+        metrics[teacher_name] = []
+    for sample, rah, bev in zip(samples, rahs, bevs):
+        truth = ground_truth_points(bev, grid)
+        cube = samples_to_cube(sample, config.waveform)
         metrics["OS-CFAR"].append(frame_metrics(detector.detect(cube)[:, :2], truth))
-        history = np.asarray(rah, dtype=np.float16).astype(np.float32)[None]  # stored as float16 in datasets
+        history = np.asarray(rah, dtype=np.float32)[None]
         probability = model_runner.predict(history, num_steps=1).probability
-        metrics["CD (1 step)"].append(
-            frame_metrics(options.grid.image_to_points(probability, model_runner.metadata.threshold)[:, :2], truth)
-        )
+        points = grid.image_to_points(probability, model_runner.metadata.threshold)
+        metrics["CD (1 step)"].append(frame_metrics(points[:, :2], truth))
         if teacher_runner is not None:
             probability = teacher_runner.predict(history, num_steps=teacher_steps).probability
-            metrics[f"EDM (Heun {teacher_steps})"].append(
-                frame_metrics(
-                    options.grid.image_to_points(probability, teacher_runner.metadata.threshold)[:, :2], truth
-                )
-            )
+            points = grid.image_to_points(probability, teacher_runner.metadata.threshold)
+            metrics[teacher_name].append(frame_metrics(points[:, :2], truth))
     return {name: summarize(values).to_dict() for name, values in metrics.items()}
