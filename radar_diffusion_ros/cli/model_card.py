@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..data.dataset import DatasetError, read_meta
-    from ..eval.spot_check import choose_frames, dataset_rows, evaluate_rows, provenance_record, regenerate
+    from ..eval.spot_check import choose_frames, dataset_rows, evaluate_rows, pack_bev, provenance_record, regenerate
     from ..model.runner import ConsistencyRunner, EDMRunner, ModelError
 
     recipe_path = args.run / "recipe.json"
@@ -112,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
         "spot_check": {
             "record": record,
             "frames": frames,
+            "bev_targets": [pack_bev(b) for b in bevs],
             "teacher_steps": args.teacher_steps,
             "cfar_params": cfar_params,
             "metrics": spot,
