@@ -34,7 +34,10 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", files("config/*")),
         (f"share/{PACKAGE}/launch", files("launch/*.py")),
-        (f"share/{PACKAGE}/models", files(f"{PACKAGE}/models/*.onnx") + files(f"{PACKAGE}/models/*.md")),
+        (
+            f"share/{PACKAGE}/models",
+            files(f"{PACKAGE}/models/*.onnx") + files(f"{PACKAGE}/models/*.md") + files(f"{PACKAGE}/models/*.json"),
+        ),
         (f"share/{PACKAGE}/calib", files(f"{PACKAGE}/calib/coloradar/single_chip/*.txt")),
     ],
     install_requires=["setuptools"],

@@ -26,6 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--teacher-steps", type=int, default=18, help="Heun steps of the teacher (default 18)")
     parser.add_argument("--no-teacher", action="store_true")
+    parser.add_argument(
+        "--num-samples",
+        type=int,
+        default=4,
+        help="also evaluate the one-step model on the mean of K noise seeds (default 4; 1 = off)",
+    )
     parser.add_argument("--no-cfar", action="store_true")
     parser.add_argument("--cfar-params", type=Path, help="JSON of OSCFARParams to use instead of tuning")
     parser.add_argument("--tune-frames", type=int, default=300, help="training frames (with ADC) used to tune OS-CFAR")
@@ -55,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
     from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
     from ..radar.rah import RAHBuilder, RAHParams
 
+    if args.num_samples < 1:
+        raise CliError(f"--num-samples must be at least 1, got {args.num_samples}")
     dataset = args.dataset
     if args.bag:
         dataset = Path(tempfile.mkdtemp(prefix="radar_diffusion_eval_"))
@@ -131,6 +139,10 @@ def run(args: argparse.Namespace) -> int:
         methods.append(ModelMethod(teacher, f"EDM (Heun {args.teacher_steps})", num_steps=args.teacher_steps))
         extra["teacher"] = teacher.describe()
     methods.append(ModelMethod(model, "CD (1 step)", num_steps=1))
+    if args.num_samples > 1:
+        methods.append(
+            ModelMethod(model, f"CD (1 step, mean of {args.num_samples})", num_steps=1, num_samples=args.num_samples)
+        )
 
     frames = select_frames(split, methods, args.max_frames_per_scene, args.stride)
     if not frames:

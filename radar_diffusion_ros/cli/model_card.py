@@ -99,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
         samples, rahs, bevs, meta.grid, meta.rah_params, cfar_params, model, teacher, args.teacher_steps
     )
     summary = report["summary"]
-    cd_name = next(k for k in summary if k.startswith("CD"))
+    cd_name = "CD (1 step)" if "CD (1 step)" in summary else next(k for k in summary if k.startswith("CD"))
+    multi_names = [k for k in summary if k.startswith("CD (1 step, mean of")]
     edm_name = next((k for k in summary if k.startswith("EDM")), None)
     evaluation = {
         "dataset": {
@@ -168,6 +169,16 @@ def run(args: argparse.Namespace) -> int:
         "",
         *targets(summary, cd_name, edm_name),
         "",
+        *(
+            line
+            for name in multi_names
+            for line in (
+                f"The same targets for `{name}` (K noise seeds in one batch, the node's `num_samples`):",
+                "",
+                *targets(summary, name, edm_name),
+                "",
+            )
+        ),
         "### OS-CFAR tuning",
         "",
         f"Grid search over `rd_threshold_scale` x `az_threshold_scale` ({len(tuning.get('candidates', []))} candidates) on "

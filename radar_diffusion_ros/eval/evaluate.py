@@ -121,12 +121,16 @@ class CFARMethod:
 
 
 class ModelMethod:
-    """An ONNX model through the runner: the consistency model (1..N steps) or the EDM teacher (Heun N)."""
+    """An ONNX model through the runner: the consistency model (1..N steps) or the EDM teacher (Heun N).
 
-    def __init__(self, runner, name: str, num_steps: int = 1, threshold: float | None = None):
+    ``num_samples = K`` thresholds the mean of K noise seeds (the node's ``num_samples`` parameter).
+    """
+
+    def __init__(self, runner, name: str, num_steps: int = 1, threshold: float | None = None, num_samples: int = 1):
         self.runner = runner
         self.name = name
         self.num_steps = num_steps
+        self.num_samples = num_samples
         self.threshold = float(runner.metadata.threshold if threshold is None else threshold)
 
     def needs_adc(self) -> bool:
@@ -134,7 +138,7 @@ class ModelMethod:
 
     def probability(self, split: DatasetSplit, index: int) -> np.ndarray:
         rah = split.rah_history(index, int(self.runner.metadata.history_frames))
-        return self.runner.predict(rah, num_steps=self.num_steps).probability
+        return self.runner.predict(rah, num_steps=self.num_steps, num_samples=self.num_samples).probability
 
     def points(self, split: DatasetSplit, index: int) -> np.ndarray:
         probability = self.probability(split, index)
