@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
 
     hours = args.hours
     if hours is None:
-        seconds = sum(float(recipe.get(part, {}).get("wall_s", 0) or 0) for part in ("teacher", "student"))
+        seconds = sum(float(recipe.get(part, {}).get("elapsed_s", 0) or 0) for part in ("teacher", "student"))
         hours = seconds / 3600 if seconds else float("nan")
     table = (args.evaluation / "table.md").read_text()
     md = model.metadata

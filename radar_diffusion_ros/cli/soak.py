@@ -98,7 +98,15 @@ def run(args: argparse.Namespace) -> int:
         elapsed = time.monotonic() - started
         alive = node.alive()
         final_rss = process.memory_info().rss if alive else None
+        # /diagnostics comes at 1 Hz: wait for a status that has seen every frame sent.
+        deadline = time.monotonic() + 5.0
         diagnostics = client.latest_diagnostics() or {}
+        while alive and time.monotonic() < deadline:
+            seen = int(diagnostics.get("Frames processed", 0)) + int(diagnostics.get("Frames rejected", 0))
+            if seen >= args.warmup + args.frames - lost + bad_sent:
+                break
+            time.sleep(0.2)
+            diagnostics = client.latest_diagnostics() or {}
     finally:
         client.close()
         status = node.stop()

@@ -233,7 +233,9 @@ def tune_cfar(split: DatasetSplit, detector, candidates, frames: list[int], prog
     return candidates[best], rows
 
 
-def cfar_candidates(base, rd_scales=(1.0, 1.5, 2.0, 3.0, 4.0, 8.0, 16.0), az_scales=(1.5, 2.0, 3.0, 4.5, 6.0, 9.0)):
+def cfar_candidates(
+    base, rd_scales=(1.0, 1.5, 2.0, 3.0, 4.0, 8.0, 16.0), az_scales=(1.5, 2.0, 3.0, 4.5, 6.0, 9.0, 12.0, 18.0)
+):
     return [replace(base, rd_threshold_scale=r, az_threshold_scale=a) for r in rd_scales for a in az_scales]
 
 

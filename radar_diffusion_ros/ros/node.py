@@ -1,9 +1,11 @@
 """radar_diffusion_node: live RadarCubeMsg frames -> dense PointCloud2 on /radar/dense_points.
 
-The subscription callback only hands the newest frame to a worker thread (latest-frame policy:
-a frame still waiting when the next one arrives is dropped and counted), so callbacks never block
-on inference and nothing queues without bound. The worker decodes, builds the RAH, runs the
-consistency model with onnxruntime, converts the BEV to points and publishes.
+The subscription callback validates and decodes the frame (under a millisecond; malformed frames
+are rejected there, so they never displace a valid one) and hands the newest cube to a worker
+thread (latest-frame policy: a frame still waiting when the next one arrives is dropped and
+counted), so callbacks never block on inference and nothing queues without bound. The worker
+builds the RAH, runs the consistency model with onnxruntime, converts the BEV to points and
+publishes.
 """
 
 from __future__ import annotations
@@ -319,11 +321,20 @@ class RadarDiffusionNode(Node):
 
     # Frames -----------------------------------------------------------------------------------
     def _on_frame(self, msg) -> None:
+        """Validate and decode here (well under a millisecond), so a malformed frame never displaces a valid one."""
         self.monitor.frame_received()
+        start = time.perf_counter()
+        try:
+            cube, _, _ = self.pipeline.decode_message(msg)
+        except RadarFrameError as exc:
+            self.monitor.frame_rejected(f"bad frame: {exc}")
+            self.get_logger().warn(f"rejected frame: {exc}", throttle_duration_sec=5.0)
+            return
+        decoded = (cube, msg.header, time.perf_counter() - start)
         with self._slot_lock:
             if self._slot is not None:
                 self.monitor.frame_dropped()
-            self._slot = (msg, time.perf_counter())
+            self._slot = decoded
             self._slot_lock.notify()
 
     def _work(self) -> None:
@@ -333,10 +344,10 @@ class RadarDiffusionNode(Node):
                     self._slot_lock.wait(timeout=0.5)
                 if self._stopping:
                     return
-                msg, _ = self._slot
+                decoded = self._slot
                 self._slot = None
             try:
-                self._process(msg)
+                self._process(*decoded)
             except RadarFrameError as exc:
                 self.monitor.frame_rejected(f"bad frame: {exc}")
                 self.get_logger().warn(f"rejected frame: {exc}", throttle_duration_sec=5.0)
@@ -344,18 +355,18 @@ class RadarDiffusionNode(Node):
                 self.monitor.record_error(f"{type(exc).__name__}: {exc}")
                 self.get_logger().error(f"processing failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
 
-    def _process(self, msg) -> None:
-        output = self.pipeline.process_message(msg)
+    def _process(self, cube, input_header, decode_s: float) -> None:
+        stamp_s = stamp_to_seconds(input_header.stamp)
+        output = self.pipeline.process_cube(cube, stamp_s, input_header.frame_id)
         header = Header()
-        header.stamp = msg.header.stamp
-        header.frame_id = self._static["frame_id"] or msg.header.frame_id or "radar"
+        header.stamp = input_header.stamp
+        header.frame_id = self._static["frame_id"] or input_header.frame_id or "radar"
         start = time.perf_counter()
         self.cloud_publisher.publish(points_to_cloud(output.points, header))
         publish_s = time.perf_counter() - start
         now_s = self.get_clock().now().nanoseconds * 1e-9
-        stamp_s = stamp_to_seconds(msg.header.stamp)
         end_to_end = now_s - stamp_s if stamp_s > 0 else None
-        self.monitor.frame_processed({**output.timings_s, "publish": publish_s}, end_to_end)
+        self.monitor.frame_processed({**output.timings_s, "decode": decode_s, "publish": publish_s}, end_to_end)
         if self._dynamic["publish_images"]:
             self.rah_publisher.publish(image_32fc1(output.rah, header))
             self.bev_publisher.publish(image_32fc1(output.bev, header))

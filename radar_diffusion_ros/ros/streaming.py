@@ -165,6 +165,8 @@ class StreamClient:
         )
         with self._lock:
             target.append(cloud)
+            if target is self.collected.clouds:
+                self.clouds_received += 1
 
     def _image(self, msg: Image, target: list) -> None:
         with self._lock:
