@@ -102,13 +102,14 @@ def test_points_lie_on_the_simulated_walls(running, sequence):
 
     node, client = running
     sim, frames = sequence
-    stream_and_collect(client, frames, rate_hz=4.0)
-    clouds = {round(c.stamp_s, 6): c for c in client.collected.clouds}
+    stamps = stream_and_collect(client, frames, rate_hz=4.0)
+    clouds = sorted(client.collected.clouds, key=lambda c: c.stamp_s)
+    np.testing.assert_allclose([c.stamp_s for c in clouds], stamps, atol=1e-6)
     builder = BEVBuilder(node.node.grid, sim.rig.lidar_to_radar)
     close = []
     recall = []
-    for i, frame in enumerate(frames[2:], start=2):
-        cloud = clouds[round(frame.stamp_ns * 1e-9, 6)]
+    for i in range(2, len(frames)):
+        cloud = clouds[i]
         lidar_index = int(np.argmin(np.abs(sim.lidar_times_s - sim.radar_times_s[i])))
         _, walls = builder(sim.lidar_scan(lidar_index).points)
         distances = nearest_distances(cloud.points, walls)
