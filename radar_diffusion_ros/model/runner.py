@@ -161,7 +161,14 @@ class _OnnxBEVModel:
     kind = ""
 
     def __init__(
-        self, model_path, providers=("CPUExecutionProvider",), threads=2, seed=0, warmup=True, expected_grid=None
+        self,
+        model_path,
+        providers=("CPUExecutionProvider",),
+        threads=2,
+        seed=0,
+        warmup=True,
+        expected_grid=None,
+        spin_wait=False,
     ):
         import onnxruntime as ort
 
@@ -176,6 +183,9 @@ class _OnnxBEVModel:
         options.inter_op_num_threads = 1
         options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         options.log_severity_level = 3
+        # Idle worker threads sleep instead of spinning: on a 2-core computer spinning steals the cores
+        # from the DDS and executor threads (measured in the live node: inference p50 41 -> 23 ms).
+        options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin_wait else "0")
         self.requested_providers = tuple(providers) if not isinstance(providers, str) else (providers,)
         chosen = resolve_providers(self.requested_providers)
         try:

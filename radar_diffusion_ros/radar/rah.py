@@ -223,6 +223,8 @@ class RAHBuilder:
 
     def covariance(self, snapshots: np.ndarray) -> np.ndarray:
         """``C_k[v, w] = sum_d conj(y_kdv) y_kdw`` per range bin, ``[range bin, V, V]``."""
+        # Contiguous operands let matmul use BLAS (strided views took 4x longer).
+        snapshots = np.ascontiguousarray(snapshots)
         cov = np.matmul(snapshots.conj(), snapshots.transpose(0, 2, 1))
         if self.covariance_mask is not None:
             cov *= self.covariance_mask
