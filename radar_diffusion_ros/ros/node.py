@@ -330,6 +330,10 @@ class RadarDiffusionNode(Node):
             self.monitor.frame_rejected(f"bad frame: {exc}")
             self.get_logger().warn(f"rejected frame: {exc}", throttle_duration_sec=5.0)
             return
+        except Exception as exc:  # an exception escaping a callback would stop the executor
+            self.monitor.record_error(f"{type(exc).__name__}: {exc}")
+            self.get_logger().error(f"decoding failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
+            return
         decoded = (cube, msg.header, time.perf_counter() - start)
         with self._slot_lock:
             if self._slot is not None:
