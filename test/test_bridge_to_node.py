@@ -35,7 +35,9 @@ def test_bridge_frames_reach_the_node_and_come_out_as_clouds():
         waveform=waveform, count=len(samples), get=lambda i: samples[i % len(samples)], name="simulated mine"
     )
     data_port = free_udp_port()
-    emulator = Dca1000Emulator(source, data_port=data_port, fps=4.0, radar_uart=True, max_frames=len(samples))
+    # Streams until stopped: frames the bridge publishes before the node's subscription has matched its
+    # new publisher (DDS discovery, up to seconds on a loaded machine) are legitimately lost.
+    emulator = Dca1000Emulator(source, data_port=data_port, fps=4.0, radar_uart=True)
     emulator.start()
     node = InProcessNode()
     client = StreamClient(name="bridge_chain_client")

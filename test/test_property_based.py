@@ -7,11 +7,12 @@ exception: malformed ones are counted), and bag/recording readers (RecordingErro
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from radar_diffusion_ros import resources
@@ -33,8 +34,12 @@ from radar_diffusion_ros.radar.config import (
     Waveform,
 )
 
+# derandomize: the same examples on every run, so the suite is deterministic.
 FAST = settings(
-    max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+    max_examples=100,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
 
 numbers = st.one_of(
@@ -63,6 +68,17 @@ numbers = st.one_of(
         st.none(),
         st.integers(),
     ),
+)
+@example(  # found by hypothesis: int(inf) raised OverflowError
+    num_rx=0.0,
+    num_tx=math.inf,
+    samples_per_chirp=None,
+    chirps="",
+    fs=None,
+    f0=None,
+    slope=False,
+    tx_order=None,
+    samples=b"\xbb",
 )
 def test_radar_cube_decoding_raises_only_frame_errors(
     num_rx, num_tx, samples_per_chirp, chirps, fs, f0, slope, tx_order, samples
@@ -232,7 +248,7 @@ def test_data_packets_never_raise_and_frames_keep_their_size(packets):
     assert assembler.stats.packets_received + assembler.stats.packets_malformed == len(packets)
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.binary(min_size=0, max_size=3000), st.sampled_from([".bag", ".mcap", ".db3"]))
 def test_bag_readers_raise_only_recording_errors(tmp_path_factory, content, suffix):
     from radar_diffusion_ros.data.coloradar import RecordingError, open_recording

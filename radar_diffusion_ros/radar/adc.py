@@ -102,7 +102,7 @@ def check_message_dimensions(msg) -> None:
             raise RadarFrameError(f"message has no field {name}")
         try:
             value = int(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: int(inf)
             raise RadarFrameError(f"{name} is not an integer: {value!r}") from None
         if not 1 <= value <= upper:
             raise RadarFrameError(f"{name} = {value} is outside 1..{upper}")
