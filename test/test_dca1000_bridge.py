@@ -192,7 +192,7 @@ def test_shipped_hardware_parameters_are_declared_and_valid():
 @pytest.mark.parametrize(
     "name, value, reason",
     [
-        ("host_ip", "192.168.33", "not an IPv4 address"),
+        ("host_ip", "127.0.0", "not an IPv4 address"),
         ("radar_cfg", "/no/such.cfg", "no such file"),
         ("qos_reliability", "sometimes", "reliable, best_effort"),
         ("qos_depth", 0, "outside 1..100"),

@@ -341,5 +341,6 @@ def test_capture_over_udp_with_restarts_and_truncation():
 
 
 def test_capture_refuses_non_loopback_addresses():
-    with pytest.raises(NetworkGuardError, match="192.168.33.30"):
-        CaptureThread(1000, lambda f: None, host_ip="192.168.33.30")
+    # 192.0.2.0/24 is the documentation range (RFC 5737); the guard refuses it before any socket exists.
+    with pytest.raises(NetworkGuardError, match="192.0.2.30"):
+        CaptureThread(1000, lambda f: None, host_ip="192.0.2.30")

@@ -90,11 +90,12 @@ def test_fpga_version_bits():
     assert fpga_version(0x4000 | encode_fpga_version(1, 127)) == (1, 127)
 
 
-def test_network_guard_refuses_the_hardware_addresses_without_the_explicit_flag():
+def test_network_guard_refuses_remote_addresses_without_the_explicit_flag():
+    # A documentation-range address (RFC 5737) stands for the hardware's: check_address opens no socket.
     assert check_address("127.0.0.1", "host") == "127.0.0.1"
-    with pytest.raises(NetworkGuardError, match="192.168.33.180"):
-        check_address("192.168.33.180", "FPGA address")
-    assert check_address("192.168.33.180", "FPGA address", allow_remote=True) == "192.168.33.180"
+    with pytest.raises(NetworkGuardError, match="192.0.2.180"):
+        check_address("192.0.2.180", "FPGA address")
+    assert check_address("192.0.2.180", "FPGA address", allow_remote=True) == "192.0.2.180"
     with pytest.raises(Dca1000Error, match="not an IPv4"):
         check_address("dca1000.local", "FPGA address")
     with pytest.raises(NetworkGuardError):

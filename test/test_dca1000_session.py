@@ -163,7 +163,8 @@ def test_listen_only_when_the_dca1000_is_started_elsewhere():
 
 
 def test_hardware_addresses_need_the_explicit_flag():
-    with pytest.raises(NetworkGuardError, match="192.168.33.30"):
+    # BridgeSettings() carries the hardware defaults; the guard refuses them before any socket or port opens.
+    with pytest.raises(NetworkGuardError, match="not a loopback address"):
         Dca1000Bridge(BridgeSettings(), lambda frame: None)
 
 
