@@ -25,7 +25,9 @@
     # Model (empty: the packaged default consistency model)
     model_path: ""
     execution_providers: [CPUExecutionProvider]   # e.g. [TensorrtExecutionProvider, CUDAExecutionProvider, CPUExecutionProvider]
-    threads: 2
+    threads: 1                                # onnxruntime intra-op threads: 1 leaves a core of a 2-core computer to
+                                              # DDS and the RAH (benchmark-node: lower and steadier p95 than 2)
+    spin_wait: false                          # true: onnxruntime threads spin between operators (only with idle cores)
     seed: 0
 
     # Radar configuration (empty: packaged ColoRadar AWR1843 files)
@@ -34,7 +36,8 @@
     coupling_calib: ""                        # "none" disables coupling removal
 
     # Run-time tunables
-    threshold: 0.251                          # BEV probability for a point (paper: 64/255)
+    # threshold: BEV probability for a point; not set here, so the model's own (tuned on its training
+    # split, in its metadata; the paper's 64/255 = 0.251 when untuned) applies. Set it to override.
     num_steps: 1                              # 1 = one-step consistency sampling
     num_samples: 1                            # >1: K noise seeds in one batch, intensity = agreement
     max_range_m: 16.0

@@ -187,13 +187,15 @@ def test_diagnostics_carry_rates_counts_latencies_and_model(running, sequence):
         "Last error",
     ):
         assert key in values, key
-    for stage in ("Decode", "Rah", "Inference", "Points", "Publish", "End-to-end"):
+    for stage in ("Transport", "Handoff", "Decode", "Rah", "Inference", "Points", "Publish", "End-to-end"):
         for stat in ("p50", "p95", "max"):
             assert f"{stage} latency {stat} (ms)" in values
     assert int(values["Frames received"]) >= len(frames) and int(values["Frames processed"]) >= len(frames) - 1
     assert 0 < float(values["Inference latency p50 (ms)"]) < 2000
     assert 0 < float(values["Rah latency p50 (ms)"]) < 1000
     assert float(values["End-to-end latency p50 (ms)"]) >= float(values["Inference latency p50 (ms)"])
+    assert 0 < float(values["Transport latency p50 (ms)"]) < float(values["End-to-end latency p50 (ms)"])
+    assert 0 <= float(values["Handoff latency p50 (ms)"]) < float(values["End-to-end latency p50 (ms)"])
     assert float(values["Input rate (Hz)"]) > 0.5
     assert values["Execution provider"] == "CPUExecutionProvider"
     assert len(values["Model sha256"]) == 64
@@ -291,6 +293,17 @@ def test_main_exits_with_status_1_and_one_line(tmp_path, capfd):
     assert status == 1
     err = capfd.readouterr().err.strip().splitlines()
     assert err[-1].startswith("radar_diffusion_node: error: model:") and "not found" in err[-1]
+
+
+def test_main_refuses_a_named_fast_dds_profile_that_does_not_exist(tmp_path, capfd, monkeypatch):
+    from radar_diffusion_ros.ros.node import main
+
+    for name in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE", "RMW_IMPLEMENTATION"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("RADAR_DIFFUSION_FASTDDS_PROFILE", str(tmp_path / "absent.xml"))
+    assert main(["radar_diffusion_node"]) == 1
+    err = capfd.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("radar_diffusion_node: error: RADAR_DIFFUSION_FASTDDS_PROFILE=")
 
 
 def test_optional_cfar_cloud_and_32fc1_images_switch_on_at_run_time(running, sequence):

@@ -86,7 +86,11 @@ def run_case(frames_file, tmp_path, reliability: str, profile: bool, count: int 
 
 def test_default_qos_delivers_every_frame_of_a_reliable_publisher(frames_file, tmp_path):
     default_model()
+    os.environ.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)  # restored by conftest
     assert run_case(frames_file, tmp_path, "reliable", profile=False) == 8
+    # The node (like every publisher of this package) applied the shipped profile by itself.
+    log = (tmp_path / "node_reliable_False.log").read_text()
+    assert "Fast DDS profile for large frames: " in log and "fastdds_large_frames.xml" in log, log
 
 
 def test_best_effort_with_the_shipped_fast_dds_profile_delivers_every_frame(frames_file, tmp_path):

@@ -3,9 +3,10 @@
 radar_diffusion_node runs as a subprocess with the default model; simulated frames are published
 at ``--rate`` Hz (default 10), stamped at publication. Measured in one run: clouds received,
 drops, end-to-end latency (frame stamp -> cloud received here) p50/p95/max, the node's own stage
-latencies from /diagnostics, and the pipeline alone in this process on the same frames, so that
-the node's overhead beyond the pipeline (DDS both ways, callbacks, worker hand-off) is their
-difference. Targets (2-core machine): no drops, p95 end-to-end <= 50 ms, overhead <= 5 ms p50.
+latencies from /diagnostics (transport = frame stamp -> subscription callback, handoff = callback
+-> worker), and the pipeline alone in this process on the same frames at the same rate, in rounds
+that alternate with the node's, so that the node's overhead beyond the pipeline (DDS both ways,
+callbacks, worker hand-off) is their difference. Targets (2-core machine): no drops, p95 end-to-end <= 50 ms, overhead <= 5 ms p50.
 """
 
 from __future__ import annotations
@@ -25,7 +26,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=10.0, help="input frame rate in Hz (default 10)")
     parser.add_argument("--seconds", type=float, default=30.0, help="measured streaming time (default 30)")
     parser.add_argument("--warmup-frames", type=int, default=20)
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="alternate node and pipeline-alone measurements this many times"
+    )
     parser.add_argument("--model", type=Path, help="model (default: the packaged one)")
+    parser.add_argument(
+        "--node-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="a node parameter for this run (repeatable), e.g. --node-param threads:=1",
+    )
     parser.add_argument("--out", type=Path, help="write the report (Markdown and JSON) here")
 
 
@@ -51,23 +62,45 @@ def run(args: argparse.Namespace) -> int:
     frames = simulated_frames(20, seed=5)
     model_path = args.model or resources.DEFAULT_MODEL
 
-    # The pipeline alone, in this process, on the same frames.
+    node_parameters = {"model_path": str(model_path)} if args.model else {}
+    for item in args.node_param:
+        name, sep, value = item.partition(":=")
+        if not sep or not name:
+            raise CliError(f"--node-param takes NAME:=VALUE, got {item!r}")
+        node_parameters[name] = value
+    threads = int(node_parameters.get("threads", 2))
+    spin_wait = str(node_parameters.get("spin_wait", "false")).lower() == "true"
+
+    # The pipeline alone, in this process, on the same frames and at the same rate, with the node's
+    # inference settings; measured in rounds that alternate with the node's so that both see the
+    # same machine (a shared 2-core computer drifts by several ms within a minute).
     try:
-        runner = ConsistencyRunner(model_path, threads=2)
+        runner = ConsistencyRunner(model_path, threads=threads, spin_wait=spin_wait)
     except ModelError as exc:
         raise CliError(f"model: {exc}") from None
     pipeline = RadarPipeline(runner, config)
-    alone = []
-    for i in range(60):
-        start = time.perf_counter()
-        pipeline.process_samples(frames[i % len(frames)])
-        if i >= 10:
-            alone.append(time.perf_counter() - start)
-    del runner, pipeline
+
+    def pipeline_alone(num_frames: int, warmup: int = 3) -> list[float]:
+        durations = []
+        next_start = time.perf_counter()
+        for i in range(warmup + num_frames):
+            # Paced like the node's input, so both see the same idle gaps between frames.
+            time.sleep(max(0.0, next_start - time.perf_counter()))
+            next_start += 1.0 / args.rate
+            start = time.perf_counter()
+            output = pipeline.process_samples(frames[i % len(frames)])
+            if i >= warmup:
+                durations.append(time.perf_counter() - start)
+                for stage, value in output.timings_s.items():
+                    alone_stages.setdefault(stage, []).append(value)
+        return durations
 
     count = int(args.rate * args.seconds)
-    node = NodeProcess({"model_path": str(model_path)} if args.model else {})
+    rounds = max(1, min(args.rounds, count))
+    node = NodeProcess(node_parameters)
     client = StreamClient(name="benchmark_client")
+    alone, stamps, elapsed = [], [], 0.0
+    alone_stages: dict[str, list[float]] = {}
     try:
         client.wait_for_node(120, node)
         client.stream(frames, waveform, args.rate, count=args.warmup_frames)
@@ -77,10 +110,13 @@ def run(args: argparse.Namespace) -> int:
             client.collected.clouds.clear()
         received_before = int((client.latest_diagnostics() or {}).get("Frames received", 0))
         dropped_before = int((client.latest_diagnostics() or {}).get("Frames dropped", 0))
-        started = time.monotonic()
-        stamps = client.stream(frames, waveform, args.rate, count=count)
-        client.wait_for_clouds(count, 10)
-        elapsed = time.monotonic() - started
+        for r in range(rounds):
+            alone += pipeline_alone(max(10, count // (2 * rounds)))
+            in_round = count // rounds + (1 if r < count % rounds else 0)
+            started = time.monotonic()
+            stamps += client.stream(frames, waveform, args.rate, count=in_round)
+            client.wait_for_clouds(len(stamps), 10)
+            elapsed += time.monotonic() - started
         time.sleep(1.5)  # one more diagnostics period
         diagnostics = client.latest_diagnostics() or {}
         clouds = list(client.collected.clouds)
@@ -95,8 +131,14 @@ def run(args: argparse.Namespace) -> int:
     dropped = int(diagnostics.get("Frames dropped", 0)) - dropped_before
     received = int(diagnostics.get("Frames received", 0)) - received_before
     overhead_p50 = e2e[0] - pipe[0]
+    try:
+        own_overhead = sum(
+            float(diagnostics[f"{stage} latency p50 (ms)"]) for stage in ("Transport", "Handoff", "Publish")
+        )
+    except (KeyError, ValueError):
+        own_overhead = None
     stage_rows = []
-    for stage in ("Decode", "Rah", "Inference", "Points", "Publish", "End-to-end"):
+    for stage in ("Transport", "Handoff", "Decode", "Rah", "Inference", "Points", "Publish", "End-to-end"):
         key = f"{stage} latency"
         if f"{key} p50 (ms)" in diagnostics:
             stage_rows.append(
@@ -104,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
             )
     lines = [
         f"radar_diffusion_node at {args.rate:g} Hz input for {args.seconds:g} s ({count} frames), model {Path(model_path).name}, "
-        f"{platform.machine()}, onnxruntime CPU, 2 threads",
+        f"{platform.machine()}, onnxruntime CPU, {threads} threads{', spinning' if spin_wait else ''}",
         "",
         f"- clouds received: {len(latencies)} of {count} frames sent; node counted {received} received, {dropped} dropped",
         f"- sustained output rate: {len(latencies) / elapsed:.2f} Hz",
@@ -112,10 +154,20 @@ def run(args: argparse.Namespace) -> int:
         "| latency | p50 (ms) | p95 (ms) | max (ms) |",
         "| --- | ---: | ---: | ---: |",
         f"| end to end (stamp -> cloud at subscriber) | {e2e[0]:.1f} | {e2e[1]:.1f} | {e2e[2]:.1f} |",
-        f"| pipeline alone (decode + RAH + inference + points, same frames, this process) | {pipe[0]:.1f} | {pipe[1]:.1f} | {pipe[2]:.1f} |",
+        f"| pipeline alone (decode + RAH + inference + points, same frames and rate, this process) | {pipe[0]:.1f} | {pipe[1]:.1f} | {pipe[2]:.1f} |",
+        *(
+            "| alone: {} | {:.2f} | {:.2f} | {:.2f} |".format(stage, *percentiles_ms(alone_stages[stage]))
+            for stage in ("decode", "rah", "inference", "points")
+            if stage in alone_stages
+        ),
         *stage_rows,
         "",
-        f"Node overhead beyond the pipeline (p50 end to end - p50 pipeline alone): {overhead_p50:.1f} ms",
+        f"Node overhead beyond the pipeline (p50 end to end - p50 pipeline alone): {overhead_p50:.1f} ms"
+        + (
+            f"; the node's own transport + handoff + publish p50: {own_overhead:.1f} ms"
+            if own_overhead is not None
+            else ""
+        ),
         f"Targets: no drops ({'met' if dropped == 0 and len(latencies) == count else 'NOT met'}), "
         f"p95 end to end <= 50 ms ({'met' if e2e[1] <= 50 else 'NOT met'}), overhead <= 5 ms p50 ({'met' if overhead_p50 <= 5 else 'NOT met'})",
     ]
@@ -132,6 +184,8 @@ def run(args: argparse.Namespace) -> int:
             "end_to_end_ms": e2e,
             "pipeline_ms": pipe,
             "overhead_p50_ms": overhead_p50,
+            "node_transport_handoff_publish_p50_ms": own_overhead,
+            "rounds": rounds,
             "diagnostics": diagnostics,
         }
         (args.out / "benchmark_node.json").write_text(json.dumps(report, indent=2))

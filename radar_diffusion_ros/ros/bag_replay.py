@@ -23,6 +23,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .conversions import ConversionError, rclpy_class, to_rclpy
+from .dds import apply_large_frame_profile
 
 DEFAULT_TOPICS = (
     "/dca_node/data_cube",
@@ -236,6 +237,11 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     ros_args, own_args = split_ros_args(argv[1:])
+    try:
+        apply_large_frame_profile()
+    except FileNotFoundError as exc:
+        print(f"bag_replay: error: {exc}", file=sys.stderr)
+        return 1
     rclpy.init(args=[argv[0], *ros_args])
     try:
         args = parse_args(own_args)

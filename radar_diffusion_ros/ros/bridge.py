@@ -27,6 +27,7 @@ from .. import resources
 from ..dca1000.lvds import IQ_ORDERS
 from ..dca1000.session import BRIDGE_ERRORS, BridgeFrame, BridgeSettings, Dca1000Bridge
 from . import diagnostics
+from .dds import apply_large_frame_profile
 from .messages import radar_cube_msg, seconds_to_stamp
 
 NODE_NAME = "dca1000_bridge"
@@ -311,6 +312,11 @@ class Dca1000BridgeNode(Node):
 
 
 def main(args=None) -> int:
+    try:
+        apply_large_frame_profile()
+    except FileNotFoundError as exc:
+        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
+        return 1
     rclpy.init(args=args)
     node = None
     try:

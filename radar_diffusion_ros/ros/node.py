@@ -31,6 +31,7 @@ from ..pipeline import STAGES, PipelineSettings, PipelineSettingsError, RadarPip
 from ..radar.adc import RadarFrameError
 from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
 from ..radar.rah import RAHParamsError
+from .dds import apply_large_frame_profile
 from .diagnostics import DiagnosticsPublisher
 from .messages import image_32fc1, points_to_cloud, stamp_to_seconds
 
@@ -90,6 +91,7 @@ class RadarDiffusionNode(Node):
                 threads=p["threads"],
                 seed=p["seed"],
                 warmup=True,
+                spin_wait=p["spin_wait"],
             )
             self.pipeline = RadarPipeline(self.runner, self.config)
         except ModelError as exc:
@@ -115,7 +117,7 @@ class RadarDiffusionNode(Node):
         self.rah_publisher = self.create_publisher(Image, p["rah_image_topic"], output_qos)
         self.bev_publisher = self.create_publisher(Image, p["bev_image_topic"], output_qos)
         self.diagnostics = DiagnosticsPublisher(self, hardware_id=p["input_topic"])
-        self.monitor = StreamMonitor(STAGES + ("publish",))
+        self.monitor = StreamMonitor(("transport", "handoff") + STAGES + ("publish",))
         self.monitor.policy.stale_after_s = p["stale_timeout_s"]
         self._slot = None
         self._slot_lock = threading.Condition()
@@ -174,7 +176,23 @@ class RadarDiffusionNode(Node):
                     kind=string_array,
                 ),
             ),
-            ("threads", 2, _descriptor("onnxruntime intra-op threads", ro, integer=(1, 64))),
+            (
+                "threads",
+                1,
+                _descriptor(
+                    "onnxruntime intra-op threads (1 keeps a core of a 2-core computer free for DDS and the RAH)",
+                    ro,
+                    integer=(1, 64),
+                ),
+            ),
+            (
+                "spin_wait",
+                False,
+                _descriptor(
+                    "onnxruntime worker threads spin between operators instead of sleeping (faster on an otherwise idle machine with spare cores)",
+                    ro,
+                ),
+            ),
             ("seed", 0, _descriptor("seed of the diffusion noise", ro, integer=(0, 2**31 - 1))),
             (
                 "waveform_cfg",
@@ -323,6 +341,7 @@ class RadarDiffusionNode(Node):
     def _on_frame(self, msg) -> None:
         """Validate and decode here (well under a millisecond), so a malformed frame never displaces a valid one."""
         self.monitor.frame_received()
+        received_s = time.time()
         start = time.perf_counter()
         try:
             cube, _, _ = self.pipeline.decode_message(msg)
@@ -334,7 +353,9 @@ class RadarDiffusionNode(Node):
             self.monitor.record_error(f"{type(exc).__name__}: {exc}")
             self.get_logger().error(f"decoding failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
             return
-        decoded = (cube, msg.header, time.perf_counter() - start)
+        stamp_s = stamp_to_seconds(msg.header.stamp)
+        transport_s = received_s - stamp_s if stamp_s > 0 else None
+        decoded = (cube, msg.header, time.perf_counter() - start, transport_s, time.perf_counter())
         with self._slot_lock:
             if self._slot is not None:
                 self.monitor.frame_dropped()
@@ -359,7 +380,8 @@ class RadarDiffusionNode(Node):
                 self.monitor.record_error(f"{type(exc).__name__}: {exc}")
                 self.get_logger().error(f"processing failed: {type(exc).__name__}: {exc}", throttle_duration_sec=5.0)
 
-    def _process(self, cube, input_header, decode_s: float) -> None:
+    def _process(self, cube, input_header, decode_s: float, transport_s: float | None, handed_off: float) -> None:
+        handoff_s = time.perf_counter() - handed_off
         stamp_s = stamp_to_seconds(input_header.stamp)
         output = self.pipeline.process_cube(cube, stamp_s, input_header.frame_id)
         header = Header()
@@ -370,7 +392,10 @@ class RadarDiffusionNode(Node):
         publish_s = time.perf_counter() - start
         now_s = self.get_clock().now().nanoseconds * 1e-9
         end_to_end = now_s - stamp_s if stamp_s > 0 else None
-        self.monitor.frame_processed({**output.timings_s, "decode": decode_s, "publish": publish_s}, end_to_end)
+        timings = {**output.timings_s, "decode": decode_s, "handoff": handoff_s, "publish": publish_s}
+        if transport_s is not None:
+            timings["transport"] = transport_s
+        self.monitor.frame_processed(timings, end_to_end)
         if self._dynamic["publish_images"]:
             self.rah_publisher.publish(image_32fc1(output.rah, header))
             self.bev_publisher.publish(image_32fc1(output.bev, header))
@@ -402,6 +427,11 @@ class RadarDiffusionNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        profile = apply_large_frame_profile()
+    except FileNotFoundError as exc:
+        print(f"{NODE_NAME}: error: {exc}", file=sys.stderr, flush=True)
+        return 1
     rclpy.init(args=argv)
     try:
         node = RadarDiffusionNode()
@@ -409,6 +439,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{NODE_NAME}: error: {exc}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 1
+    if profile is not None:
+        node.get_logger().info(f"Fast DDS profile for large frames: {profile}")
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

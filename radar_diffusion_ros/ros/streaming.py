@@ -24,6 +24,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 
 from ..radar.config import Waveform
+from .dds import apply_large_frame_profile
 from .messages import cloud_to_points, radar_cube_msg, stamp_to_seconds
 
 REPO_CONFIG = Path(__file__).resolve().parents[2] / "config" / "radar_diffusion.yaml"
@@ -125,6 +126,7 @@ class StreamClient:
         self.context = context or rclpy.Context()
         self._owns_context = context is None
         if self._owns_context:
+            apply_large_frame_profile()  # effective when this is the process's first ROS context
             rclpy.init(context=self.context)
         self.node = rclpy.create_node(name, context=self.context)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2, reliability=ReliabilityPolicy.RELIABLE)

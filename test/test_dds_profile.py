@@ -1,0 +1,59 @@
+"""The shipped Fast DDS large-frame profile: which processes get it and when the user's choice wins."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from radar_diffusion_ros.ros import dds
+
+
+def test_the_profile_is_found_and_keeps_fast_dds_default_transports_with_room_for_whole_frames():
+    profile = dds.large_frame_profile()
+    assert profile is not None and profile.name == "fastdds_large_frames.xml"
+    ns = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ET.parse(profile).getroot()
+    kinds = [t.findtext("p:type", namespaces=ns) for t in root.iterfind(".//p:transport_descriptor", ns)]
+    assert sorted(kinds) == ["SHM", "UDPv4"]  # the same transports as Fast DDS's builtin ones
+    shm = next(
+        t for t in root.iterfind(".//p:transport_descriptor", ns) if t.findtext("p:type", namespaces=ns) == "SHM"
+    )
+    frame_bytes = 3 * 4 * 128 * 128 * 2 * 2
+    assert int(shm.findtext("p:maxMessageSize", namespaces=ns)) > frame_bytes
+    assert int(shm.findtext("p:segment_size", namespaces=ns)) >= 4 * frame_bytes
+    participant = root.find(".//p:participant", ns)
+    assert participant.get("is_default_profile") == "true"
+
+
+def test_applied_when_the_user_chose_nothing():
+    env = {}
+    used = dds.apply_large_frame_profile(env)
+    assert used == dds.large_frame_profile()
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(used)
+
+
+@pytest.mark.parametrize(
+    "env",
+    [
+        {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"},
+        {"FASTDDS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"},
+        {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"},
+        {"RADAR_DIFFUSION_FASTDDS_PROFILE": "none"},
+        {"RADAR_DIFFUSION_FASTDDS_PROFILE": "NONE"},
+    ],
+)
+def test_the_users_choice_is_never_overridden(env):
+    before = dict(env)
+    assert dds.apply_large_frame_profile(env) is None
+    assert env == before
+
+
+def test_a_named_profile_is_used_and_a_missing_one_is_an_error(tmp_path):
+    mine = tmp_path / "mine.xml"
+    mine.write_text("<profiles/>")
+    env = {"RADAR_DIFFUSION_FASTDDS_PROFILE": str(mine), "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
+    assert dds.apply_large_frame_profile(env) == mine
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(mine)
+    with pytest.raises(FileNotFoundError, match="RADAR_DIFFUSION_FASTDDS_PROFILE"):
+        dds.apply_large_frame_profile({"RADAR_DIFFUSION_FASTDDS_PROFILE": str(tmp_path / "absent.xml")})
