@@ -1,15 +1,20 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  Fast DDS profile for best-effort delivery of large radar frames (radar_diffusion_ros).
+  Fast DDS profile for large radar frames (radar_diffusion_ros).
 
   A ColoRadar RadarCubeMsg is 786 KB. With Fast DDS's default transports it does not fit the
-  shared-memory segment, falls back to fragmented UDP, and best-effort samples are lost (in whole
-  or in part) whenever one fragment is. This profile gives both transports room for whole frames:
-  a 16 MB shared-memory segment (same host) and 16 MB UDP socket buffers (other hosts).
+  shared-memory segment and is cut into 64 KB fragments: a reliable frame takes ~14 ms from
+  publish to callback on one host, and best-effort samples are lost whenever one fragment is.
+  This profile gives both transports room for whole frames: a 16 MB shared-memory segment with
+  4 MB messages (same host: ~3 ms per frame) and 16 MB UDP socket buffers (other hosts). It keeps
+  Fast DDS's default transports (SHM + UDPv4), so it reaches exactly the same peers.
 
-  Use it in EVERY process that publishes or subscribes the frames:
+  The publisher's profile is what counts. This package's own processes (radar_diffusion_node,
+  dca1000_bridge, bag_replay, radar-diffusion demo / benchmark-node / soak) apply it by themselves
+  unless FASTRTPS_DEFAULT_PROFILES_FILE is already set or RADAR_DIFFUSION_FASTDDS_PROFILE=none.
+  For a third-party publisher:
     export FASTRTPS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix radar_diffusion_ros)/share/radar_diffusion_ros/config/fastdds_large_frames.xml
-  and set the node's qos_reliability to best_effort to match a best-effort publisher.
+  and, if it publishes best effort, set the node's qos_reliability to best_effort to match it.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>

@@ -40,6 +40,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="write the report (Markdown and JSON) here")
 
 
+def node_file_parameters() -> dict:
+    """The ``/**: ros__parameters`` of the parameters file the benchmarked node starts with."""
+    import yaml
+
+    from ..ros.streaming import params_file
+
+    data = yaml.safe_load(params_file().read_text()) or {}
+    return dict((data.get("/**") or {}).get("ros__parameters") or {})
+
+
 def percentiles_ms(values) -> tuple[float, float, float]:
     values = np.asarray(values, dtype=np.float64) * 1e3
     if values.size == 0:
@@ -68,8 +78,10 @@ def run(args: argparse.Namespace) -> int:
         if not sep or not name:
             raise CliError(f"--node-param takes NAME:=VALUE, got {item!r}")
         node_parameters[name] = value
-    threads = int(node_parameters.get("threads", 2))
-    spin_wait = str(node_parameters.get("spin_wait", "false")).lower() == "true"
+    # The pipeline alone gets the node's inference settings: its parameters file, then --node-param.
+    defaults = node_file_parameters()
+    threads = int(node_parameters.get("threads", defaults.get("threads", 1)))
+    spin_wait = str(node_parameters.get("spin_wait", defaults.get("spin_wait", False))).lower() == "true"
 
     # The pipeline alone, in this process, on the same frames and at the same rate, with the node's
     # inference settings; measured in rounds that alternate with the node's so that both see the
