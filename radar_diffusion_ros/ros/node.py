@@ -341,7 +341,7 @@ class RadarDiffusionNode(Node):
     def _on_frame(self, msg) -> None:
         """Validate and decode here (well under a millisecond), so a malformed frame never displaces a valid one."""
         self.monitor.frame_received()
-        received_s = time.time()
+        received_s = self.get_clock().now().nanoseconds * 1e-9  # the clock end_to_end uses (sim time too)
         start = time.perf_counter()
         try:
             cube, _, _ = self.pipeline.decode_message(msg)
