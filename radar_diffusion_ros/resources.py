@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -19,6 +20,9 @@ COLORADAR_TI_CFG = CALIB_DIR / "ti" / "awr1843_coloradar.cfg"
 # Copies of the message definitions (interfaces/dca1000_device/msg), for rosbags typestores.
 MESSAGE_DEFINITIONS_DIR = PACKAGE_DIR / "interfaces"
 
+# config/ (parameters files, Fast DDS profile) is installed to share/radar_diffusion_ros/config.
+SOURCE_CONFIG_DIR = PACKAGE_DIR.parent / "config"
+
 MODELS_DIR = PACKAGE_DIR / "models"
 DEFAULT_MODEL = MODELS_DIR / "default_cd.onnx"
 DEFAULT_TEACHER_MODEL = MODELS_DIR / "default_edm.onnx"
@@ -34,3 +38,13 @@ def share_dir() -> Path | None:
         return Path(get_package_share_directory("radar_diffusion_ros"))
     except (PackageNotFoundError, ValueError, KeyError):
         return None
+
+
+def config_file(name: str) -> Path | None:
+    """``config/<name>`` as installed (share/ of a ROS install, then of the venv), else the source tree's."""
+    candidates = []
+    share = share_dir()
+    if share is not None:
+        candidates.append(share / "config" / name)
+    candidates += [Path(sys.prefix) / "share" / "radar_diffusion_ros" / "config" / name, SOURCE_CONFIG_DIR / name]
+    return next((path for path in candidates if path.is_file()), None)

@@ -57,3 +57,15 @@ def test_a_named_profile_is_used_and_a_missing_one_is_an_error(tmp_path):
     assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(mine)
     with pytest.raises(FileNotFoundError, match="RADAR_DIFFUSION_FASTDDS_PROFILE"):
         dds.apply_large_frame_profile({"RADAR_DIFFUSION_FASTDDS_PROFILE": str(tmp_path / "absent.xml")})
+
+
+def test_the_cli_refuses_a_named_profile_that_does_not_exist_in_one_line(tmp_path, capsys, monkeypatch):
+    from radar_diffusion_ros.cli import main
+
+    for name in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE", "RMW_IMPLEMENTATION"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("RADAR_DIFFUSION_FASTDDS_PROFILE", str(tmp_path / "absent.xml"))
+    assert main(["soak", "--frames", "10", "--out", str(tmp_path / "soak")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("radar-diffusion soak: error: RADAR_DIFFUSION_FASTDDS_PROFILE=")
+    assert not (tmp_path / "soak").exists()

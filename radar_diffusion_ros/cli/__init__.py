@@ -103,6 +103,15 @@ def main(argv: list[str] | None = None) -> int:
     selected = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(selected if selected in COMMANDS else None)
     args = parser.parse_args(argv)
+    from ..ros.dds import apply_large_frame_profile
+
+    try:
+        # Before any command starts ROS: the commands that publish frames (demo, soak, benchmark-node)
+        # and the nodes they start get the large-frame Fast DDS profile (ros/dds.py).
+        apply_large_frame_profile()
+    except FileNotFoundError as exc:
+        print(f"radar-diffusion {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     try:
         return int(args._module.run(args) or 0)
     except KeyboardInterrupt:

@@ -6,7 +6,8 @@ drops, end-to-end latency (frame stamp -> cloud received here) p50/p95/max, the 
 latencies from /diagnostics (transport = frame stamp -> subscription callback, handoff = callback
 -> worker), and the pipeline alone in this process on the same frames at the same rate, in rounds
 that alternate with the node's, so that the node's overhead beyond the pipeline (DDS both ways,
-callbacks, worker hand-off) is their difference. Targets (2-core machine): no drops, p95 end-to-end <= 50 ms, overhead <= 5 ms p50.
+callbacks, worker hand-off) is their difference. Targets (2-core machine): no drops, p95
+end-to-end <= 50 ms, overhead <= 5 ms p50.
 """
 
 from __future__ import annotations

@@ -21,26 +21,19 @@ reaches exactly the same peers; ``ROS_AUTOMATIC_DISCOVERY_RANGE`` still applies.
 from __future__ import annotations
 
 import os
-import sys
 from collections.abc import MutableMapping
 from pathlib import Path
 
 PROFILE_NAME = "fastdds_large_frames.xml"
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 CHOICE_VARIABLE = "RADAR_DIFFUSION_FASTDDS_PROFILE"
-REPO_PROFILE = Path(__file__).resolve().parents[2] / "config" / PROFILE_NAME
 
 
 def large_frame_profile() -> Path | None:
     """The installed config/fastdds_large_frames.xml (share/ of a ROS install or the venv), else the source tree's."""
-    from ..resources import share_dir
+    from ..resources import config_file
 
-    candidates = []
-    share = share_dir()
-    if share is not None:
-        candidates.append(share / "config" / PROFILE_NAME)
-    candidates += [Path(sys.prefix) / "share" / "radar_diffusion_ros" / "config" / PROFILE_NAME, REPO_PROFILE]
-    return next((path for path in candidates if path.is_file()), None)
+    return config_file(PROFILE_NAME)
 
 
 def apply_large_frame_profile(environ: MutableMapping[str, str] | None = None) -> Path | None:

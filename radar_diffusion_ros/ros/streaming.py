@@ -27,18 +27,12 @@ from ..radar.config import Waveform
 from .dds import apply_large_frame_profile
 from .messages import cloud_to_points, radar_cube_msg, stamp_to_seconds
 
-REPO_CONFIG = Path(__file__).resolve().parents[2] / "config" / "radar_diffusion.yaml"
-
 
 def params_file() -> Path:
-    """The installed config/radar_diffusion.yaml (share/ in a ROS install), else the source tree's."""
-    from ..resources import share_dir
+    """The installed config/radar_diffusion.yaml (share/ in a ROS install or the venv), else the source tree's."""
+    from ..resources import SOURCE_CONFIG_DIR, config_file
 
-    share = share_dir()
-    if share is not None and (share / "config" / "radar_diffusion.yaml").is_file():
-        return share / "config" / "radar_diffusion.yaml"
-    candidate = Path(sys.prefix) / "share" / "radar_diffusion_ros" / "config" / "radar_diffusion.yaml"
-    return candidate if candidate.is_file() else REPO_CONFIG
+    return config_file("radar_diffusion.yaml") or SOURCE_CONFIG_DIR / "radar_diffusion.yaml"
 
 
 def local_ros_environment(domain_id: int | None = None) -> dict[str, str]:
