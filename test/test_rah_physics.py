@@ -19,19 +19,23 @@ def point_targets(targets, noise_std=1.0, seed=0, amplitude=200.0):
     """TDM-MIMO FMCW beat signal of point scatterers (range_m, azimuth_rad, radial velocity m/s).
 
     Beat phase 2 pi (f0 tau + S tau t_s), t_s = ADC start + n / fs; tau = 2 R(t) / c minus the
-    virtual element's path advance p_y sin(azimuth) / c; chirp of loop c, TDM slot t starts at
-    (c * num_tx + t) * T_chirp. Antenna positions: half wavelengths of F_design, +y for azimuth.
+    virtual element's path advance towards the target; chirp of loop c, TDM slot t starts at
+    (c * num_tx + t) * T_chirp. Written out from the ColoRadar dataset tools' convention (ARPG's
+    forward angle FFT, ascending azimuth_bins, y = r sin(az)), not from the package: a target at
+    azimuth az > 0 (+y, left) gives the element phase exp(+j pi (f / F_design) p sin(az)) along
+    increasing antenna_cfg azimuth position p, i.e. the path delay grows by p sin(az) half
+    wavelengths (of F_design): the array's azimuth axis points to -y.
     """
     num_tx, num_rx, num_chirps, num_samples = WAVEFORM.cube_shape
     rng = np.random.default_rng(seed)
     cube = (rng.normal(size=WAVEFORM.cube_shape) + 1j * rng.normal(size=WAVEFORM.cube_shape)) * noise_std
     t_s = WAVEFORM.adc_start_time_s + np.arange(num_samples) / WAVEFORM.adc_sample_frequency_hz
     half_wavelength_m = C / ANTENNA.design_frequency_hz / 2
-    y_m = (ANTENNA.tx_positions[:, None, 0] + ANTENNA.rx_positions[None, :, 0]) * half_wavelength_m  # [tx, rx]
+    p_m = (ANTENNA.tx_positions[:, None, 0] + ANTENNA.rx_positions[None, :, 0]) * half_wavelength_m  # [tx, rx]
     chirp_start_s = (np.arange(num_chirps)[None, :] * num_tx + np.arange(num_tx)[:, None]) * WAVEFORM.chirp_period_s
     for range_m, azimuth_rad, velocity_mps in targets:
         r = range_m + velocity_mps * (chirp_start_s[:, None, :, None] + t_s)
-        tau = 2 * r / C - y_m[:, :, None, None] * np.sin(azimuth_rad) / C
+        tau = 2 * r / C + p_m[:, :, None, None] * np.sin(azimuth_rad) / C
         phase = 2 * np.pi * (WAVEFORM.start_frequency_hz * tau + WAVEFORM.frequency_slope_hz_per_s * tau * t_s)
         cube = cube + amplitude * np.exp(1j * phase)
     return cube.astype(np.complex64)
@@ -129,7 +133,7 @@ def coupling_leakage(calibration: CouplingCalibration, num_chirps: int, window: 
     n = np.arange(num_samples)
     frequencies = np.arange(0, 16)  # tones at the first range bins
     basis_time = np.exp(2j * np.pi * np.outer(n, frequencies) / num_samples)  # [N, F]
-    basis_freq = np.fft.fft(basis_time * window[:, None], axis=0)[:bins]  # [bins, F]
+    basis_freq = np.fft.fft(basis_time * window[:, None], axis=0)[1 : bins + 1]  # [bins, F]: entry k is FFT bin k + 1
     leak = np.zeros((calibration.num_tx, calibration.num_rx, num_chirps, num_samples), dtype=np.complex128)
     for t in range(calibration.num_tx):
         for r in range(calibration.num_rx):
@@ -152,7 +156,8 @@ def test_removing_real_coupling_calibration_flattens_near_range():
     # into the last (negative-frequency) bins, which the 64-bin calibration does not cover.
     with_removal = RAHBuilder(config, GRID, RAHParams(remove_coupling=True, crop_low_fraction=0.0))
     without_removal = RAHBuilder(config, GRID, RAHParams(remove_coupling=False, crop_low_fraction=0.0))
-    near = slice(0, int(1.0 / GRID.range_resolution_m))  # first metre
+    # First metre, without row 0: it interpolates FFT bin 0 (DC), which the calibration does not cover.
+    near = slice(1, int(1.0 / GRID.range_resolution_m))
     far = slice(int(3.0 / GRID.range_resolution_m), int(14.0 / GRID.range_resolution_m))
     leaked = without_removal.power(cube)
     removed = with_removal.power(cube)
@@ -198,7 +203,7 @@ def test_elevation_sum_equals_power_summed_over_elevation_fft_bins():
             virtual[el, az] += spectrum[t, r]
     scale = WAVEFORM.center_frequency_hz / ANTENNA.design_frequency_hz
     sines = np.sin(GRID.azimuth_centers_rad())
-    matched = np.exp(1j * np.pi * scale * np.outer(np.arange(8), sines))  # conj of the steering vector
+    matched = np.exp(-1j * np.pi * scale * np.outer(np.arange(8), sines))  # conj of the ColoRadar steering vector
     beams = np.einsum("eacr,aj->ecrj", virtual, matched)  # [el row, chirp, range, angle]
     elevation_fft = np.fft.fft(beams, 32, axis=0)
     reference = (np.abs(elevation_fft) ** 2).sum(axis=(0, 1)) / 32

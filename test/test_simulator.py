@@ -34,13 +34,15 @@ def direction(azimuth_deg, elevation_deg=0.0):
     return np.array([[math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)]])
 
 
-def exact_cube(range_m, velocity_mps, departure, arrival, amplitude=100.0):
+def exact_cube(range_m, velocity_mps, departure, arrival, amplitude=100.0, axis_sign=-1.0):
     """The convention written out element by element: phase 2 pi (f0 + S t_s) tau, with
     tau = 2 (R + v (t_c + t_s)) / c - (p_tx . u_dep + p_rx . u_arr) / c, t_c = (c N_tx + t) T_chirp."""
     wf, ant = CONFIG.waveform, CONFIG.antenna
     num_tx, num_rx, num_chirps, num_samples = wf.cube_shape
     t_s = wf.adc_start_time_s + np.arange(num_samples) / wf.adc_sample_frequency_hz
-    unit = C / ant.design_frequency_hz / 2
+    # The ColoRadar rig (the dataset tools' convention): antenna_cfg's azimuth axis along -y and its
+    # elevation axis along -z of the radar frame (TI's upright board rolled 180 deg); +1 for upright.
+    unit = axis_sign * C / ant.design_frequency_hz / 2
     tx_y, tx_z = ant.tx_positions[:, 0] * unit, ant.tx_positions[:, 1] * unit
     rx_y, rx_z = ant.rx_positions[:, 0] * unit, ant.rx_positions[:, 1] * unit
     advance = (tx_y * departure[0, 1] + tx_z * departure[0, 2])[:, None] + (
@@ -71,6 +73,15 @@ def test_synthesis_follows_the_phase_convention(velocity):
     bound = 2 * np.pi * wf.frequency_slope_hz_per_s * wf.sampling_time_s * 2 * abs(velocity) * dt / C
     phase_error = np.abs(np.angle(blocks * np.conj(reference)))
     assert phase_error.max() <= bound + 0.01
+
+
+def test_synthesis_of_the_upright_mounting_mirrors_the_array():
+    u = direction(23.0, 7.0)
+    upright = CONFIG.with_orientation("ti_upright")
+    blocks = upright.waveform.num_chirps_per_frame
+    reference = exact_cube(6.3, 0.4, u, u, axis_sign=1.0)
+    assert np.max(np.abs(synthesize_cube(upright, one(6.3, 0.4, u), range_migration_blocks=blocks) - reference)) < 0.05
+    assert np.max(np.abs(synthesize_cube(CONFIG, one(6.3, 0.4, u), range_migration_blocks=blocks) - reference)) > 50
 
 
 def test_bistatic_paths_use_departure_for_tx_and_arrival_for_rx():
@@ -120,11 +131,12 @@ def test_coupling_leakage_is_cancelled_by_the_rah_builders_removal():
     signature = config.coupling.signature
     bins = signature.shape[-1]
     # Without removal the windowed range FFT of every chirp is the calibration's signature.
-    assert np.allclose(leakage[..., :bins], signature[:, :, None, :], atol=0.5)
+    # Entry k of coupling_calib.txt is range FFT bin k + 1 (ARPG drops the DC bin first).
+    assert np.allclose(leakage[..., 1 : bins + 1], signature[:, :, None, :], atol=0.5)
     residual = RAHBuilder(config, GRID, uncropped).range_profiles(cube)
-    assert np.abs(residual[..., :bins]).max() < 0.5
+    assert np.abs(residual[..., 1 : bins + 1]).max() < 0.5
     # Beyond the calibrated bins nothing leaks until the cropped last 5 % (negative beat frequencies).
-    assert np.abs(residual[..., bins:122]).max() < 0.5
+    assert np.abs(residual[..., bins + 1 : 122]).max() < 0.5
     # Quantised to int16 as in a real frame, the default builder sees only rounding noise.
     quantised = (np.round(cube.real) + 1j * np.round(cube.imag)).astype(np.complex64)
     assert np.abs(RAHBuilder(config, GRID).range_profiles(quantised)).max() < 20.0

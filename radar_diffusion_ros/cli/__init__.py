@@ -71,6 +71,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "radar_diffusion_ros.cli.benchmark_sim",
         "simulator frames/s (radar cube + LiDAR scan) and dataset fast-path frames/s",
     ),
+    "check-orientation": (
+        "radar_diffusion_ros.cli.check_orientation",
+        "which array mounting (coloradar or ti_upright) fits a recording with radar and LiDAR, with a PNG",
+    ),
     "realism": (
         "radar_diffusion_ros.cli.realism",
         "OS-CFAR on a simulated test split vs the paper's OS-CFAR column, sparsity and angular smearing",

@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
                 waveform,
                 AntennaLayout.coloradar_default(),
                 CouplingCalibration.coloradar_default() if waveform.num_chirps_per_frame == 128 else None,
+                orientation=split.meta.array_orientation,
             )
             builder = RAHBuilder(config, grid, RAHParams.from_dict(split.meta.rah_params))
         except (RadarConfigError, TypeError) as exc:

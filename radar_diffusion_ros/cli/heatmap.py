@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import CliError
+from .options import add_array_orientation
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--range-bins", type=int, default=128, help="grid rows (default 128)")
     parser.add_argument("--azimuth-bins", type=int, default=128, help="grid columns (default 128)")
     parser.add_argument("--max-range", type=float, default=16.0, help="grid max range in metres (default 16)")
+    add_array_orientation(parser)
 
 
 def load_cube(path: Path, waveform) -> np.ndarray:
@@ -62,7 +64,10 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         config = RadarConfig.from_files(
-            args.waveform, args.antenna, False if args.no_coupling else (args.coupling or True)
+            args.waveform,
+            args.antenna,
+            False if args.no_coupling else (args.coupling or True),
+            orientation=args.array_orientation,
         )
         grid = PolarGrid(args.range_bins, args.azimuth_bins, args.max_range)
         builder = RAHBuilder(

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from . import CliError
+from .options import add_array_orientation
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,6 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_array_orientation(parser, default=None, what="the recordings' radar")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
             motion_compensation=not args.no_motion_compensation,
             progress=not args.quiet,
             preview=not args.no_preview,
+            array_orientation=args.array_orientation,
         )
         result = prepare_recordings(
             args.source, args.out, options, split=args.split, calib=args.calib, single_split=args.single_split

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from . import CliError
+from .options import add_array_orientation
 
 FORMATS = ("dataset", "rosbag1", "rosbag2", "export")
 
@@ -50,6 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-offset", type=float, default=0.05, help="radar-LiDAR pairing: max stamp offset in s")
     parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_array_orientation(parser, what="the simulated rig")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
             frames_per_sequence=args.frames,
             seed=args.seed,
             test_fraction=args.test_fraction,
+            array_orientation=args.array_orientation,
         )
         options = PrepareOptions(
             workers=args.workers,

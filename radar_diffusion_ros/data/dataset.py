@@ -28,8 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from ..grid import PolarGrid
+from ..radar.orientation import DEFAULT_ARRAY_ORIENTATION, ArrayOrientation
 
 FORMAT = "radar_diffusion_ros.dataset/1"
+LEGACY_ARRAY_ORIENTATION = "ti_upright"  # datasets without the key predate the setting
 SPLITS = ("train", "test")
 
 
@@ -57,10 +59,15 @@ class DatasetMeta:
     sequences: list[SequenceInfo] = field(default_factory=list)
     provenance: dict = field(default_factory=dict)
     waveform: dict = field(default_factory=dict)  # Waveform fields of the stored ADC samples
+    # Mounting of the recordings' antenna array (radar/orientation.py): how RAHs were built from
+    # the ADC and how the stored ADC must be read. Datasets written before the setting existed
+    # were simulated and processed with TI's upright convention.
+    array_orientation: str = DEFAULT_ARRAY_ORIENTATION
 
     def to_dict(self) -> dict:
         return {
             "format": FORMAT,
+            "array_orientation": self.array_orientation,
             "grid": self.grid.to_dict(),
             "rah_params": self.rah_params,
             "bev_params": self.bev_params,
@@ -81,6 +88,9 @@ class DatasetMeta:
                 sequences=[SequenceInfo(**s) for s in values.get("sequences", [])],
                 provenance=dict(values.get("provenance", {})),
                 waveform=dict(values.get("waveform", {})),
+                array_orientation=ArrayOrientation.parse(
+                    values.get("array_orientation", LEGACY_ARRAY_ORIENTATION)
+                ).name,
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise DatasetError(f"{source}: malformed ({exc})") from None

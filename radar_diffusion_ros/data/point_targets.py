@@ -1,7 +1,8 @@
 """Closed-form TDM-MIMO FMCW frames of point scatterers (for demos, examples and checks).
 
 Beat phase ``2 pi (f0 tau + S tau t_s)`` with ``t_s = adc_start + n / fs``; ``tau = 2 R(t) / c``
-minus each virtual element's path advance towards the scatterer's direction; the chirp of loop c
+minus each virtual element's path advance towards the scatterer's direction (elements placed as
+``config.orientation`` mounts the array); the chirp of loop c
 in TDM slot t starts at ``(c * num_tx + t) * chirp_period``. Synthesis is separable per scatterer
 (fast time x slow time x virtual element; range migration over one frame, at most
 v * 50 ms, is neglected), so it costs one small matrix product per virtual element.
@@ -42,10 +43,11 @@ def point_scatterer_cube(
     c = SPEED_OF_LIGHT_MPS
     f0, slope = wf.start_frequency_hz, wf.frequency_slope_hz_per_s
     t_s = wf.adc_start_time_s + np.arange(num_samples) / wf.adc_sample_frequency_hz  # [N]
-    half_wavelength_m = c / ant.design_frequency_hz / 2
-    positions_m = ant.virtual_positions.reshape(num_tx, num_rx, 2) * half_wavelength_m
+    # Virtual elements in the radar frame as the array is mounted (config.orientation): [tx, rx, 3].
+    positions_m = config.orientation.element_positions_m(ant.virtual_positions, ant.element_spacing_m)
+    positions_m = positions_m.reshape(num_tx, num_rx, 3)
     # Path advance of each virtual element towards each scatterer: [tx, rx, K].
-    advance = positions_m[..., 0:1] * (np.sin(azimuth_rad) * np.cos(elevation)) + positions_m[..., 1:2] * np.sin(
+    advance = positions_m[..., 1:2] * (np.sin(azimuth_rad) * np.cos(elevation)) + positions_m[..., 2:3] * np.sin(
         elevation
     )
     tau0 = 2 * range_m / c  # [K]

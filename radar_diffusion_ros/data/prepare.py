@@ -34,9 +34,10 @@ from ..geometry import RigidTransform, SensorRig, interpolate_pose
 from ..grid import PolarGrid
 from ..radar.adc import samples_to_cube
 from ..radar.config import RadarConfig
+from ..radar.orientation import DEFAULT_ARRAY_ORIENTATION, ArrayOrientation
 from ..radar.rah import RAHBuilder, RAHParams
 from .bev import BEVBuilder, BEVParams
-from .dataset import DatasetMeta, DatasetWriter, SequenceInfo
+from .dataset import LEGACY_ARRAY_ORIENTATION, DatasetMeta, DatasetWriter, SequenceInfo
 from .scene import SCENE_KINDS
 
 MANIFEST = "simulation.json"
@@ -69,8 +70,15 @@ class PrepareOptions:
     progress: bool = True
     preview: bool = True
     chunk_frames: int = 25
+    # Mounting of the recordings' array; None: the simulation manifest's, else ColoRadar's.
+    array_orientation: str | None = None
 
     def __post_init__(self) -> None:
+        if self.array_orientation is not None:
+            try:
+                self.array_orientation = ArrayOrientation.parse(self.array_orientation).name
+            except ValueError as exc:
+                raise PrepareError(str(exc)) from None
         if self.store_adc not in STORE_ADC:
             raise PrepareError(f"store_adc must be one of {STORE_ADC}, got {self.store_adc!r}")
         if self.adc_stride < 1:
@@ -132,7 +140,9 @@ class FrameProcessor:
                     waveform.num_chirps_per_frame,
                 ):
                     coupling = None
-                config = RadarConfig(waveform=waveform, antenna=config.antenna, coupling=coupling)
+                config = RadarConfig(
+                    waveform=waveform, antenna=config.antenna, coupling=coupling, orientation=config.orientation
+                )
             self._builders[key] = RAHBuilder(config, self.options.grid, self.options.rah_params)
         return self._builders[key]
 
@@ -193,7 +203,7 @@ def _run_recording(task: dict, options: PrepareOptions, out) -> dict:
 
     calibration: Calibration = task["calibration"]
     recording = open_recording(task["path"], calibration)
-    processor = FrameProcessor(calibration.radar, calibration.rig, options)
+    processor = FrameProcessor(calibration.radar.with_orientation(task["array_orientation"]), calibration.rig, options)
     poses: list = []
     stats: dict = {}
     chunk = _Chunk()
@@ -240,10 +250,12 @@ def sequence_simulator(task: dict):
     from .scene import make_scene
     from .simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
+    radar_params = {"array_orientation": task.get("array_orientation", LEGACY_ARRAY_ORIENTATION)}
+    radar_params.update(task.get("radar_params", {}))
     return SequenceSimulator(
         make_scene(task["kind"], task["scene_seed"]),
         task["seed"],
-        radar_params=RadarSimParams(**task.get("radar_params", {})),
+        radar_params=RadarSimParams(**radar_params),
         lidar_params=LidarSimParams(**task.get("lidar_params", {})),
         params=SequenceParams(**task.get("sequence_params", {})),
     )
@@ -519,6 +531,7 @@ def prepare_recordings(
     out = Path(out)
     if not source.exists():
         raise PrepareError(f"{source}: no such file or folder")
+    orientation = options.array_orientation or DEFAULT_ARRAY_ORIENTATION
     runs = []
     single = source.is_file() or (source / "metadata.yaml").exists() or (source / "single_chip").is_dir()
     try:
@@ -530,6 +543,8 @@ def prepare_recordings(
         manifest_path = source / MANIFEST
         if split == "auto":
             split = "manifest" if manifest_path.exists() else "paper"
+        if manifest_path.exists() and options.array_orientation is None:
+            orientation = _manifest_orientation(manifest_path)
         if split == "manifest":
             try:
                 manifest = json.loads(manifest_path.read_text())
@@ -555,6 +570,8 @@ def prepare_recordings(
     else:
         # One recording.
         calibration = Calibration.from_dir(calib) if calib else Calibration.for_root(source.parent)
+        if (source.parent / MANIFEST).exists() and options.array_orientation is None:
+            orientation = _manifest_orientation(source.parent / MANIFEST)
         parsed = parse_run_name(source.name)
         scene = parsed[0] if parsed else source.stem
         runs.append((source.stem if source.is_file() else source.name, scene, single_split, source))
@@ -566,6 +583,7 @@ def prepare_recordings(
         grid=options.grid,
         rah_params=options.rah_params.to_dict(),
         bev_params=options.bev_record(calibration.rig),
+        array_orientation=orientation,
         sequences=[SequenceInfo(id=name, scene=scene, split=s, source=str(path)) for name, scene, s, path in runs],
         provenance={
             "source": "recordings",
@@ -577,13 +595,30 @@ def prepare_recordings(
         },
     )
     tasks = [
-        {"id": i, "sequence": i, "name": name, "split": s, "path": str(path), "calibration": calibration}
+        {
+            "id": i,
+            "sequence": i,
+            "name": name,
+            "split": s,
+            "path": str(path),
+            "calibration": calibration,
+            "array_orientation": orientation,
+        }
         for i, (name, scene, s, path) in enumerate(runs)
     ]
     started = time.perf_counter()
     writer = DatasetWriter(out, meta)
     infos = _execute(tasks, "recording", options, writer, None, log)
     return _finish(out, writer, meta, infos, tasks, started, options, log)
+
+
+def _manifest_orientation(path: Path) -> str:
+    """The mounting a simulation manifest's recordings were simulated with."""
+    try:
+        plan = json.loads(path.read_text()).get("plan", {})
+        return ArrayOrientation.parse(plan.get("array_orientation", LEGACY_ARRAY_ORIENTATION)).name
+    except (OSError, ValueError, AttributeError) as exc:
+        raise PrepareError(f"{path}: unreadable simulation manifest ({exc})") from None
 
 
 def prepare_bag(
@@ -606,8 +641,13 @@ class SimulationPlan:
     radar_params: dict = field(default_factory=dict)
     lidar_params: dict = field(default_factory=dict)
     sequence_params: dict = field(default_factory=dict)
+    array_orientation: str = DEFAULT_ARRAY_ORIENTATION  # mounting of the simulated rig's array
 
     def __post_init__(self) -> None:
+        try:
+            ArrayOrientation.parse(self.array_orientation)
+        except ValueError as exc:
+            raise PrepareError(str(exc)) from None
         unknown = [k for k in self.kinds if k not in SCENE_KINDS]
         if unknown:
             raise PrepareError(f"unknown scene kinds {unknown}; choose from {', '.join(SCENE_KINDS)}")
@@ -620,7 +660,7 @@ class SimulationPlan:
         """One entry per sequence: name, kind, seeds, split (the last runs of each kind test)."""
         from .simulator import LidarSimParams, RadarSimParams, SequenceParams
 
-        radar = RadarSimParams(**self.radar_params).to_dict()
+        radar = RadarSimParams(**{"array_orientation": self.array_orientation, **self.radar_params}).to_dict()
         lidar = LidarSimParams(**self.lidar_params).to_dict()
         sequence = SequenceParams(**{"num_frames": self.frames_per_sequence, **self.sequence_params}).to_dict()
         out = []
@@ -646,6 +686,11 @@ class SimulationPlan:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def from_record(cls, values: dict) -> SimulationPlan:
+        """The plan a dataset.json or simulation.json records (older records: TI's upright mounting)."""
+        return cls(**{"array_orientation": LEGACY_ARRAY_ORIENTATION, **values})
+
 
 def simulate_dataset(
     out: str | Path, plan: SimulationPlan, options: PrepareOptions | None = None, log=print
@@ -661,6 +706,7 @@ def simulate_dataset(
         grid=options.grid,
         rah_params=options.rah_params.to_dict(),
         bev_params=options.bev_record(rig),
+        array_orientation=plan.array_orientation,
         sequences=[
             SequenceInfo(id=s["name"], scene=s["kind"], split=s["split"], source=f"simulator seed {s['seed']}")
             for s in specs

@@ -10,9 +10,11 @@ with different departure and arrival directions and one double bounce). Each con
     tau = 2 (R + v (t_c + t_s)) / c - (p_tx . u_dep + p_rx . u_arr) / c,
     t_c = (c * num_tx + t) * chirp_period,
 
-with antenna positions ``p`` (azimuth along +y, elevation along +z, metres) and the unit vectors
-``u`` of the departure and arrival directions in the radar frame. This is the convention of
-``radar/rah.py``. The sum over scatterers is separable into BLAS products: for every (tx, rx)
+with antenna positions ``p`` in the radar frame (metres; where antenna_cfg's azimuth and elevation
+axes point depends on the mounting, ``RadarConfig.orientation``: -y and -z on the ColoRadar rig) and
+the unit vectors ``u`` of the departure and arrival directions in the radar frame. The simulator
+gets its signs from the same mounting object as ``radar/rah.py``, so a simulated recording of either
+mounting is read back correctly when the pipeline is configured with the same mounting. The sum over scatterers is separable into BLAS products: for every (tx, rx)
 and block of chirps, ``cube = (slow-time phase x amplitude) @ (fast-time range tone)``; only the
 range migration within a frame (R changing by v t_c in the fast-time term) is evaluated at the
 block's middle chirp. Antenna coupling (a time signal whose windowed range FFT reproduces
@@ -38,6 +40,7 @@ import numpy as np
 from ..geometry import RigidTransform, SensorRig
 from ..radar.adc import cube_to_samples
 from ..radar.config import SPEED_OF_LIGHT_MPS, RadarConfig
+from ..radar.orientation import DEFAULT_ARRAY_ORIENTATION, ArrayOrientation
 from ..radar.rah import range_window
 from .raycast import FLOOR, SEGMENT, cast, visible
 from .scene import MATERIALS, Scene, Trajectory, material_array
@@ -67,6 +70,10 @@ class RadarSimParams:
     coupling: bool = True
     range_migration_blocks: int = 2
     speckle_sigma: float = 0.3  # log-normal amplitude variation of surface patches
+    array_orientation: str = DEFAULT_ARRAY_ORIENTATION  # mounting of the simulated rig's array
+
+    def __post_init__(self) -> None:
+        ArrayOrientation.parse(self.array_orientation)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -127,10 +134,11 @@ class Scatterers:
 def coupling_time_signal(config: RadarConfig) -> np.ndarray | None:
     """Complex fast-time signal ``[tx, rx, sample]`` whose windowed range FFT is the coupling signature.
 
-    Least squares: bins covered by ``coupling_calib.txt`` match it (to < 0.2 ADC counts beyond
-    the RAH's cropped first bins), bins from there to the cropped last 5 % stay empty, and the
-    signal energy is lightly regularised. The last bins (negative beat frequencies of the DC
-    leakage) are left free, as for real coupling.
+    Least squares: the bins covered by ``coupling_calib.txt`` (FFT bins 1..64: ARPG drops the DC bin
+    before subtracting it) match it (to < 0.2 ADC counts beyond the RAH's cropped first bins), bins
+    from there to the cropped last 5 % stay empty, and the signal energy is lightly regularised. The
+    DC bin and the last bins (negative beat frequencies of the DC leakage) are left free, as for
+    real coupling.
     """
     if config.coupling is None:
         return None
@@ -140,11 +148,12 @@ def coupling_time_signal(config: RadarConfig) -> np.ndarray | None:
 def _fit_coupling_signal(config: RadarConfig) -> np.ndarray:
     wf, cp = config.waveform, config.coupling
     n = wf.num_adc_samples_per_chirp
-    bins = min(cp.num_range_bins, n)
+    first = cp.first_range_bin
+    bins = min(cp.num_range_bins, n - first)
     w = range_window(cp.window, n).astype(np.float64)
     dft = np.exp(-2j * np.pi * np.outer(np.arange(n), np.arange(n)) / n) * w[None, :]
     free_from = n - max(1, int(round(0.05 * n)))
-    inside, outside = dft[:bins], dft[bins:free_from]
+    inside, outside = dft[first : first + bins], dft[first + bins : free_from]
     scale = float(np.real(np.trace(inside.conj().T @ inside))) / n
     normal = inside.conj().T @ inside + 10.0 * outside.conj().T @ outside + 1e-6 * scale / n * np.eye(n)
     target = cp.signature[:, :, :bins].reshape(-1, bins).T  # [bins, tx * rx]
@@ -153,13 +162,17 @@ def _fit_coupling_signal(config: RadarConfig) -> np.ndarray:
 
 
 def antenna_positions_m(config: RadarConfig) -> tuple[np.ndarray, np.ndarray]:
-    """tx and rx positions ``(N, 3)`` in metres in the radar frame (x = 0, y = azimuth, z = elevation)."""
+    """tx and rx positions ``(N, 3)`` in metres in the radar frame (x = 0), as the array is mounted.
+
+    ``config.orientation`` says along which radar-frame axes antenna_cfg's azimuth and elevation
+    positions run (ColoRadar: -y and -z).
+    """
     unit = config.antenna.element_spacing_m
-    tx = np.zeros((config.antenna.num_tx, 3))
-    rx = np.zeros((config.antenna.num_rx, 3))
-    tx[:, 1:] = config.antenna.tx_positions * unit
-    rx[:, 1:] = config.antenna.rx_positions * unit
-    return tx, rx
+    orientation = config.orientation
+    return (
+        orientation.element_positions_m(config.antenna.tx_positions, unit),
+        orientation.element_positions_m(config.antenna.rx_positions, unit),
+    )
 
 
 def synthesize_cube(config: RadarConfig, scatterers: Scatterers, range_migration_blocks: int = 2) -> np.ndarray:
@@ -238,8 +251,8 @@ class RadarSimulator:
     """Radar frames of a scene for given poses (ROS-free)."""
 
     def __init__(self, config: RadarConfig | None = None, params: RadarSimParams | None = None):
-        self.config = config or RadarConfig.coloradar()
         self.params = params or RadarSimParams()
+        self.config = config or RadarConfig.coloradar(orientation=self.params.array_orientation)
         wf = self.config.waveform
         self.max_range_m = wf.max_range_m
         self.coupling = coupling_time_signal(self.config) if self.params.coupling else None

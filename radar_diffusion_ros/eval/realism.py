@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.dataset import DatasetSplit
+from ..data.dataset import LEGACY_ARRAY_ORIENTATION, DatasetSplit
 from ..radar.adc import samples_to_cube
 from ..radar.cfar import OSCFARDetector, OSCFARParams
 from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, Waveform
@@ -54,7 +54,7 @@ def radar_builder(split: DatasetSplit) -> RAHBuilder:
         waveform.num_chirps_per_frame,
     ):
         coupling = None
-    config = RadarConfig(waveform, AntennaLayout.coloradar_default(), coupling)
+    config = RadarConfig(waveform, AntennaLayout.coloradar_default(), coupling, orientation=meta.array_orientation)
     return RAHBuilder(config, meta.grid, RAHParams.from_dict(meta.rah_params))
 
 
@@ -119,7 +119,12 @@ class _NoExtrinsicTruth:
                 name: SequenceSimulator(
                     make_scene(spec["kind"], spec["scene_seed"]),
                     spec["seed"],
-                    radar_params=RadarSimParams(**self.plan.get("radar_params", {})),
+                    radar_params=RadarSimParams(
+                        **{
+                            "array_orientation": self.plan.get("array_orientation", LEGACY_ARRAY_ORIENTATION),
+                            **self.plan.get("radar_params", {}),
+                        }
+                    ),
                     lidar_params=LidarSimParams(**self.plan.get("lidar_params", {})),
                     params=SequenceParams(
                         **{"num_frames": self.plan["frames_per_sequence"], **self.plan.get("sequence_params", {})}

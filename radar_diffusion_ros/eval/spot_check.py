@@ -51,7 +51,7 @@ def provenance_record(meta) -> dict:
 
 
 def _regenerate_here(record: dict, frames: list[dict]):
-    plan = SimulationPlan(**record["plan"])
+    plan = SimulationPlan.from_record(record["plan"])
     specs = {spec["name"]: spec for spec in plan.sequences()}
     bev_record = dict(record["bev_params"])
     options = PrepareOptions(

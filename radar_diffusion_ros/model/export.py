@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..data.dataset import LEGACY_ARRAY_ORIENTATION
 from ..grid import PolarGrid
 from . import sampling
 from .consistency import ConsistencyFunction
@@ -189,6 +190,7 @@ def export_checkpoint(
         "source_revision": checkpoint.get("source_revision", "unknown"),
     }
     extra = {
+        "array_orientation": dataset.get("array_orientation", LEGACY_ARRAY_ORIENTATION),
         "rah_params": dataset.get("rah_params", {}),
         "bev_params": dataset.get("bev_params", {}),
         "training": training,

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..grid import GridError, PolarGrid
+from ..radar.orientation import ArrayOrientation
 from . import sampling
 
 METADATA_KEY = "radar_diffusion_ros"
@@ -57,6 +58,9 @@ class ModelMetadata:
     training: dict = field(default_factory=dict)
     loss: str = ""
     source_revision: str = "unknown"
+    # Mounting of the training recordings' array (radar/orientation.py); None: exported before
+    # the setting existed.
+    array_orientation: str | None = None
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     def to_dict(self) -> dict:
@@ -104,6 +108,9 @@ class ModelMetadata:
                 training=dict(values.get("training", {})),
                 loss=str(values.get("loss", values.get("training", {}).get("loss", ""))),
                 source_revision=str(values.get("source_revision", "unknown")),
+                array_orientation=(
+                    ArrayOrientation.parse(values["array_orientation"]).name if "array_orientation" in values else None
+                ),
                 raw=values,
             )
         except (GridError, TypeError, ValueError) as exc:

@@ -154,6 +154,7 @@ def dataset_identity(root: str | Path) -> dict:
         "frames": len(split),
         "grid": meta.grid.to_dict(),
         "rah_params": meta.rah_params,
+        "array_orientation": meta.array_orientation,
         "bev_params": meta.bev_params,
         "provenance": meta.provenance,
     }

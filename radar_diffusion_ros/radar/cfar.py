@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import ndimage
 
-from .rah import RAHBuilder
+from .rah import RAHBuilder, steering_matrix
 
 
 class CFARParamsError(ValueError):
@@ -82,7 +82,7 @@ class OSCFARDetector:
             <= np.sin(min(abs(builder.grid.azimuth_min_rad), abs(builder.grid.azimuth_max_rad), np.pi / 2)) + 1e-9
         )
         positions = builder.config.antenna.virtual_positions
-        self.steering = np.exp(-1j * np.pi * scale * np.outer(positions[:, 0], sines)).astype(np.complex64)
+        self.steering = steering_matrix(positions[:, 0], sines, scale, builder.orientation)
         rows = positions[:, 1]
         self.row_masks = [(rows == e) for e in np.unique(rows)]
 
@@ -174,8 +174,6 @@ class OSCFARDetector:
         az_hits = self.detect_azimuth(magnitudes, params)
         cell, angle_bin = np.nonzero(az_hits)
         sines = self.angle_sines[angle_bin]
-        if b.params.flip_azimuth:
-            sines = -sines
         theta = np.arcsin(np.clip(sines, -1.0, 1.0))
         r = ranges[cell]
         snr_db = 10 * np.log10(np.maximum(rd[doppler_bins[cell], range_bins[cell]], 1e-12))

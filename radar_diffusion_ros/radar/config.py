@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import resources
+from .orientation import ArrayOrientation
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
 
@@ -419,13 +420,16 @@ class CouplingCalibration:
     """Antenna-coupling signature to subtract after the range FFT, complex ``[tx, rx, range bin]``.
 
     ColoRadar measured it after a periodic Blackman window and an unnormalised FFT, so it only
-    applies to range FFTs computed that way (``window``).
+    applies to range FFTs computed that way (``window``). Entry ``k`` belongs to range FFT bin
+    ``k + first_range_bin``: ARPG's processing drops the DC bin before it subtracts the signature
+    (``removeNegativeSpectrum`` then ``removeAntennaCoupling`` in their CUDA heatmap kernels).
     """
 
     signature: np.ndarray
     num_doppler_bins: int
     window: str = "blackman"
     source: str = "<unknown>"
+    first_range_bin: int = 1
 
     def __post_init__(self) -> None:
         signature = np.asarray(self.signature, dtype=np.complex64)
@@ -435,6 +439,8 @@ class CouplingCalibration:
             raise RadarConfigError("contains non-finite values", "data", self.source)
         signature.setflags(write=False)
         object.__setattr__(self, "signature", signature)
+        if not isinstance(self.first_range_bin, (int, np.integer)) or not 0 <= self.first_range_bin <= 1:
+            raise RadarConfigError(f"must be 0 or 1, got {self.first_range_bin!r}", "first_range_bin", self.source)
 
     @property
     def num_tx(self) -> int:
@@ -494,13 +500,15 @@ class CouplingCalibration:
 
 @dataclass(frozen=True)
 class RadarConfig:
-    """Everything needed to interpret a frame: waveform, antenna layout, optional coupling."""
+    """Everything needed to interpret a frame: waveform, antenna layout and its mounting, optional coupling."""
 
     waveform: Waveform
     antenna: AntennaLayout = field(default_factory=AntennaLayout.coloradar_default)
     coupling: CouplingCalibration | None = None
+    orientation: ArrayOrientation = field(default_factory=ArrayOrientation)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "orientation", ArrayOrientation.parse(self.orientation))
         wf, ant = self.waveform, self.antenna
         if (wf.num_tx, wf.num_rx) != (ant.num_tx, ant.num_rx):
             raise RadarConfigError(
@@ -526,12 +534,13 @@ class RadarConfig:
                 )
 
     @classmethod
-    def coloradar(cls, with_coupling: bool = True) -> RadarConfig:
-        """The ColoRadar AWR1843BOOST configuration shipped with the package."""
+    def coloradar(cls, with_coupling: bool = True, orientation: ArrayOrientation | str | None = None) -> RadarConfig:
+        """The ColoRadar AWR1843BOOST configuration shipped with the package (ColoRadar mounting by default)."""
         return cls(
             waveform=Waveform.from_coloradar_file(resources.DEFAULT_WAVEFORM_CFG),
             antenna=AntennaLayout.coloradar_default(),
             coupling=CouplingCalibration.coloradar_default() if with_coupling else None,
+            orientation=ArrayOrientation.parse(orientation),
         )
 
     @classmethod
@@ -540,6 +549,7 @@ class RadarConfig:
         waveform: str | Path | None = None,
         antenna: str | Path | None = None,
         coupling: str | Path | None | bool = True,
+        orientation: ArrayOrientation | str | None = None,
     ) -> RadarConfig:
         """Build from files; ``waveform`` may be a ColoRadar ``waveform_cfg.txt`` or a TI ``.cfg``.
 
@@ -561,10 +571,13 @@ class RadarConfig:
             )
         else:
             cp = CouplingCalibration.from_coloradar_file(coupling)
-        return cls(waveform=wf, antenna=ant, coupling=cp)
+        return cls(waveform=wf, antenna=ant, coupling=cp, orientation=ArrayOrientation.parse(orientation))
 
     def with_waveform(self, waveform: Waveform) -> RadarConfig:
         return replace(self, waveform=waveform)
+
+    def with_orientation(self, orientation: ArrayOrientation | str) -> RadarConfig:
+        return replace(self, orientation=ArrayOrientation.parse(orientation))
 
 
 # TI mmWave CLI ---------------------------------------------------------------------------------

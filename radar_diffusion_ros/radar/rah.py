@@ -29,6 +29,7 @@ import scipy.fft
 from ..grid import PolarGrid
 from .adc import RadarFrameError
 from .config import RadarConfig, RadarConfigError, Waveform
+from .orientation import ArrayOrientation
 
 WINDOWS = ("blackman", "hann", "hamming", "none")
 ELEVATION_MODES = ("sum", "boresight")
@@ -69,7 +70,6 @@ class RAHParams:
     noise_percentile: float = 30.0
     log_scale: bool = True
     minmax_scale: bool = True
-    flip_azimuth: bool = False
 
     def __post_init__(self) -> None:
         if self.window not in WINDOWS:
@@ -151,9 +151,10 @@ class RAHBuilder:
                     f"the coupling calibration applies to a {num_samples}-point range FFT, not range_fft_size "
                     f"{p.range_fft_size} (set remove_coupling false)"
                 )
-            bins = min(cp.num_range_bins, num_bins_needed)
+            first = cp.first_range_bin
+            bins = max(0, min(cp.num_range_bins, num_bins_needed - first))
             coupling = np.zeros((num_tx, num_rx, 1, num_bins_needed), dtype=np.complex64)
-            coupling[:, :, 0, :bins] = cp.signature[:, :, :bins]
+            coupling[:, :, 0, first : first + bins] = cp.signature[:, :, :bins]
             self.coupling = coupling
 
         if p.tdm_compensation:
@@ -174,8 +175,6 @@ class RAHBuilder:
         else:
             self.covariance_mask = None
         azimuths = self.grid.azimuth_centers_rad()
-        if p.flip_azimuth:
-            azimuths = -azimuths
         if p.angle_fft_size == 0:
             sines = np.sin(azimuths)
             self.angle_resample = None
@@ -186,9 +185,10 @@ class RAHBuilder:
             # Resample from the FFT's sin(theta) bins onto the grid's sin(azimuth) values.
             fractional = np.interp(np.sin(azimuths), sines[valid], np.flatnonzero(valid).astype(np.float64))
             self.angle_resample = _linear_resample_matrix(fractional, p.angle_fft_size).T.copy()  # [M, J]
-        # steering[v, j] = exp(-j pi (f / F_design) p_az sin(theta_j)): the IF phase grows with
-        # the round-trip delay, and an element further towards +y is closer to a target at +theta.
-        self.steering = np.exp(-1j * np.pi * self.spatial_scale * np.outer(positions[:, 0], sines)).astype(np.complex64)
+        # steering[v, j] = exp(s j pi (f / F_design) p_az sin(theta_j)), s from the array's mounting
+        # (+1 for the ColoRadar rig: see radar/orientation.py).
+        self.orientation = config.orientation
+        self.steering = steering_matrix(positions[:, 0], sines, self.spatial_scale, self.orientation)
 
     # Stages ---------------------------------------------------------------------------------
     def check_cube(self, cube: np.ndarray) -> None:
@@ -273,7 +273,16 @@ class RAHBuilder:
             "num_range_bins_used": self.num_range_bins_used,
             "coupling_removed": self.coupling is not None,
             "spatial_scale": self.spatial_scale,
+            "array_orientation": self.orientation.name,
         }
+
+
+def steering_matrix(
+    azimuth_positions: np.ndarray, sines: np.ndarray, spatial_scale: float, orientation: ArrayOrientation
+) -> np.ndarray:
+    """``[V, M]`` complex64 phases ``exp(s j pi scale p_v sin_m)`` of a target at each ``sin(az)``."""
+    phase = orientation.steering_sign * np.pi * spatial_scale * np.outer(azimuth_positions, sines)
+    return np.exp(1j * phase).astype(np.complex64)
 
 
 def _linear_resample_matrix(positions: np.ndarray, num_sources: int) -> np.ndarray:
@@ -295,4 +304,4 @@ def _linear_resample_matrix(positions: np.ndarray, num_sources: int) -> np.ndarr
     return weights
 
 
-__all__ = ["RAHBuilder", "RAHParams", "RAHParamsError", "RadarConfigError", "range_window"]
+__all__ = ["RAHBuilder", "RAHParams", "RAHParamsError", "RadarConfigError", "range_window", "steering_matrix"]

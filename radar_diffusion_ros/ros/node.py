@@ -30,6 +30,7 @@ from ..monitor import STALE, StreamMonitor
 from ..pipeline import STAGES, PipelineSettings, PipelineSettingsError, RadarPipeline
 from ..radar.adc import RadarFrameError
 from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
+from ..radar.orientation import ARRAY_ORIENTATIONS, DEFAULT_ARRAY_ORIENTATION, ArrayOrientationError
 from ..radar.rah import RAHParamsError
 from .dds import apply_large_frame_profile
 from .diagnostics import DiagnosticsPublisher
@@ -82,7 +83,7 @@ class RadarDiffusionNode(Node):
         try:
             self.config = self._load_radar_config()
             from ..model.runner import ConsistencyRunner, ModelError
-        except (RadarConfigError, ImportError) as exc:
+        except (RadarConfigError, ArrayOrientationError, ImportError) as exc:
             raise NodeStartupError(str(exc)) from None
         try:
             self.runner = ConsistencyRunner(
@@ -203,6 +204,16 @@ class RadarDiffusionNode(Node):
                 ),
             ),
             ("antenna_cfg", "", _descriptor("antenna_cfg.txt; empty: packaged ColoRadar AWR1843BOOST layout", ro)),
+            (
+                "array_orientation",
+                DEFAULT_ARRAY_ORIENTATION,
+                _descriptor(
+                    f"mounting of the antenna array, one of {', '.join(ARRAY_ORIENTATIONS)}: coloradar (the ColoRadar "
+                    "rig and dataset tools, TI's upright board rolled 180 deg) or ti_upright (its mirror image); "
+                    "'radar-diffusion check-orientation' tells which one a recording has",
+                    ro,
+                ),
+            ),
             (
                 "coupling_calib",
                 "",
@@ -335,7 +346,7 @@ class RadarDiffusionNode(Node):
                 waveform.num_chirps_per_frame,
             )
             coupling = default if fits else None
-        return RadarConfig(waveform=waveform, antenna=antenna, coupling=coupling)
+        return RadarConfig(waveform=waveform, antenna=antenna, coupling=coupling, orientation=p["array_orientation"])
 
     # Frames -----------------------------------------------------------------------------------
     def _on_frame(self, msg) -> None:

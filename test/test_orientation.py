@@ -1,0 +1,239 @@
+"""The array mounting (ColoRadar convention by default), checked against frames the package did not make.
+
+`coloradar_reference` writes frames from the ColoRadar dataset tools' convention by hand; a wall on
+the radar's left (+y) must come out on the left in the RAH, the OS-CFAR points, ``heatmap``,
+``process`` and the node, and on the right when the radar is configured with the mirror mounting.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from coloradar_reference import point_scatterer_samples, wall_targets
+from node_helpers import InProcessNode, default_model, export_tiny_model
+
+from radar_diffusion_ros.cli import main
+from radar_diffusion_ros.pipeline import PipelineSettingsError, RadarPipeline
+from radar_diffusion_ros.radar.adc import samples_to_cube
+from radar_diffusion_ros.radar.cfar import OSCFARDetector
+from radar_diffusion_ros.radar.config import RadarConfig
+from radar_diffusion_ros.radar.orientation import ArrayOrientation, ArrayOrientationError
+from radar_diffusion_ros.radar.rah import RAHBuilder
+
+WALL_Y_M = 1.5
+CONFIG = RadarConfig.coloradar()
+
+
+@pytest.fixture(scope="module")
+def left_wall_samples():
+    return point_scatterer_samples(wall_targets(WALL_Y_M, 1.0, 8.0), seed=3)
+
+
+def left_share(points: np.ndarray) -> float:
+    """Of the points within 0.5 m of the wall's line or of its mirror image, the share on the wall's (left) side."""
+    points = np.asarray(points)
+    on_wall = np.abs(points[:, 1] - WALL_Y_M) < 0.5
+    on_mirror = np.abs(points[:, 1] + WALL_Y_M) < 0.5
+    total = on_wall.sum() + on_mirror.sum()
+    assert total >= 10, f"only {total} points near either side"
+    return float(on_wall.sum() / total)
+
+
+def test_orientation_names_and_signs():
+    coloradar, upright = ArrayOrientation("coloradar"), ArrayOrientation("ti_upright")
+    assert ArrayOrientation() == coloradar and CONFIG.orientation == coloradar
+    assert (coloradar.azimuth_axis_y, coloradar.elevation_axis_z, coloradar.roll_deg) == (-1.0, -1.0, 180.0)
+    assert (upright.azimuth_axis_y, upright.elevation_axis_z, upright.roll_deg) == (1.0, 1.0, 0.0)
+    assert coloradar.steering_sign == 1.0 and upright.steering_sign == -1.0
+    assert coloradar.mirrored == upright and upright.mirrored == coloradar
+    assert ArrayOrientation.parse(" TI_Upright ") == upright
+    with pytest.raises(ArrayOrientationError, match="coloradar, ti_upright"):
+        ArrayOrientation.parse("upside_down")
+
+
+@pytest.mark.parametrize("orientation,expect_left", [("coloradar", True), ("ti_upright", False)])
+def test_left_wall_lands_left_in_rah_and_cfar_for_the_coloradar_mounting(left_wall_samples, orientation, expect_left):
+    config = CONFIG.with_orientation(orientation)
+    builder = RAHBuilder(config)
+    cube = samples_to_cube(left_wall_samples, config.waveform)
+    rah = builder(cube)
+    grid = builder.grid
+    rows = slice(int(2.0 / grid.range_resolution_m), int(7.0 / grid.range_resolution_m))
+    peak_azimuth = grid.azimuth_centers_rad()[np.argmax(rah[rows], axis=1)]
+    assert np.mean(peak_azimuth > 0) == (1.0 if expect_left else 0.0)
+    share = left_share(OSCFARDetector(builder).detect(cube))
+    assert share > 0.9 if expect_left else share < 0.1
+
+
+def test_heatmap_command_puts_the_left_wall_left(left_wall_samples, tmp_path):
+    frame = tmp_path / "frame_0.bin"
+    left_wall_samples.tofile(frame)
+    for orientation in ("coloradar", "ti_upright"):
+        out = tmp_path / orientation
+        assert main(["heatmap", str(frame), "--out", str(out), "--cfar", "--array-orientation", orientation]) == 0
+        points = np.load(out / "frame_0_cfar.npy")
+        rah = np.load(out / "frame_0_rah.npy")
+        left_mass = rah[:, rah.shape[1] // 2 :].sum() / rah.sum()
+        if orientation == "coloradar":
+            assert left_share(points) > 0.9 and left_mass > 0.5
+        else:
+            assert left_share(points) < 0.1 and left_mass < 0.5
+
+
+def test_process_puts_the_left_wall_left(left_wall_samples, tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    from radar_diffusion_ros.data.coloradar import BagWriter
+    from radar_diffusion_ros.data.rosmsgs import ros2_typestore
+
+    default_model()
+    bag = tmp_path / "left_wall"
+    writer = BagWriter(bag, 2, "mcap")
+    for i in range(3):
+        writer.write_radar(1_000_000_000 + i * 100_000_000, left_wall_samples, CONFIG.waveform)
+    writer.close()
+    out = tmp_path / "processed"
+    assert main(["process", str(bag), "--out", str(out), "--cfar", "--quiet"]) == 0
+    with AnyReader([out], default_typestore=ros2_typestore()) as reader:
+        clouds = {
+            topic: [
+                np.frombuffer(reader.deserialize(raw, c.msgtype).data.tobytes(), dtype=np.float32).reshape(-1, 4)
+                for c, _, raw in reader.messages(connections=[c for c in reader.connections if c.topic == topic])
+            ]
+            for topic in ("/radar/dense_points", "/radar/cfar_points")
+        }
+    assert len(clouds["/radar/dense_points"]) == 3
+    assert left_share(np.concatenate(clouds["/radar/dense_points"])) > 0.8
+    assert left_share(np.concatenate(clouds["/radar/cfar_points"])) > 0.9
+
+
+@pytest.mark.ros
+def test_node_puts_the_left_wall_left(left_wall_samples):
+    from radar_diffusion_ros.ros.streaming import StreamClient
+
+    default_model()
+    node = InProcessNode()
+    client = StreamClient(name="orientation_test_client")
+    try:
+        client.wait_for_node(60)
+        client.stream([left_wall_samples] * 3, CONFIG.waveform, 4.0)
+        assert client.wait_for_clouds(3, 30), f"{len(client.collected.clouds)} of 3 clouds"
+        points = np.concatenate([c.points for c in client.collected.clouds])
+        assert left_share(points) > 0.8
+        assert node.node.get_parameter("array_orientation").value == "coloradar"
+    finally:
+        client.close()
+        node.close()
+
+
+def test_a_model_of_another_mounting_is_refused_with_one_line(tmp_path):
+    from radar_diffusion_ros.model.runner import load_runner
+
+    path = export_tiny_model(tmp_path / "upright.onnx", array_orientation="ti_upright")
+    runner = load_runner(path)
+    assert runner.metadata.array_orientation == "ti_upright"
+    with pytest.raises(PipelineSettingsError, match="mounted 'ti_upright'.*array_orientation 'coloradar'") as info:
+        RadarPipeline(runner, CONFIG)
+    assert "\n" not in str(info.value)
+    RadarPipeline(runner, CONFIG.with_orientation("ti_upright"))
+    legacy = load_runner(export_tiny_model(tmp_path / "legacy.onnx"))
+    assert legacy.metadata.array_orientation is None
+    RadarPipeline(legacy, CONFIG)  # exported before the setting: accepted
+
+
+def test_simulated_datasets_record_their_mounting(tmp_path):
+    from radar_diffusion_ros.data.dataset import read_meta
+
+    for orientation in ("coloradar", "ti_upright"):
+        out = tmp_path / orientation
+        args = ["simulate", "--out", str(out), "--scenes", "hallway", "--sequences", "1", "--frames", "2"]
+        args += [
+            "--test-fraction",
+            "0",
+            "--workers",
+            "1",
+            "--quiet",
+            "--no-preview",
+            "--array-orientation",
+            orientation,
+        ]
+        assert main(args) == 0
+        meta = read_meta(out)
+        assert meta.array_orientation == orientation
+        assert meta.provenance["plan"]["array_orientation"] == orientation
+
+
+@pytest.fixture(scope="module")
+def mounted_recordings(tmp_path_factory):
+    """Short simulated recordings of both mountings, in each recording format."""
+    from radar_diffusion_ros.data.prepare import SimulationPlan, simulate_recordings
+
+    root = tmp_path_factory.mktemp("mounted")
+    cases = {}
+    for fmt, orientation, kind in (
+        ("export", "coloradar", "lab"),
+        ("rosbag2", "ti_upright", "classroom"),
+        ("rosbag1", "coloradar", "hallway"),
+        ("export", "ti_upright", "hallway"),
+    ):
+        plan = SimulationPlan(
+            kinds=(kind,),
+            sequences_per_kind=1,
+            frames_per_sequence=6,
+            seed=7,
+            test_fraction=0.0,
+            array_orientation=orientation,
+        )
+        out = root / f"{fmt}_{orientation}"
+        simulate_recordings(out, plan, fmt, log=lambda *a, **k: None)
+        run = next(p for p in sorted(out.iterdir()) if p.name.startswith("sim_"))
+        cases[(fmt, orientation)] = run
+    return cases
+
+
+@pytest.mark.parametrize(
+    "case", [("export", "coloradar"), ("rosbag2", "ti_upright"), ("rosbag1", "coloradar"), ("export", "ti_upright")]
+)
+def test_check_orientation_picks_the_simulated_mounting(mounted_recordings, case, tmp_path, capsys):
+    import json
+
+    run = mounted_recordings[case]
+    truth = case[1]
+    mirror = ArrayOrientation(truth).mirrored.name
+    assert main(["check-orientation", str(run), "--out", str(tmp_path), "--array-orientation", truth]) == 0
+    report = capsys.readouterr().out
+    assert f"the configured mounting '{truth}' fits" in report and "Chamfer ratio" in report
+    result = json.loads((tmp_path / "check_orientation.json").read_text())
+    assert result["best"] == truth and result["frames"] == 6
+    assert result["chamfer_ratio"] > 1.2, result["chamfer_ratio"]
+    means = result["mountings"]
+    assert means[truth]["mean_correlation"] > means[mirror]["mean_correlation"]
+    assert (tmp_path / "check_orientation.png").stat().st_size > 10_000
+    if case == ("rosbag2", "ti_upright"):
+        # Configured the other way round, it says so and exits 1.
+        assert main(["check-orientation", str(run), "--out", str(tmp_path), "--array-orientation", mirror]) == 1
+        assert f"'{truth}' fits, not the configured '{mirror}'" in capsys.readouterr().out
+
+
+def test_check_orientation_bad_input_is_one_line(mounted_recordings, tmp_path, capsys):
+    import shutil
+
+    run = mounted_recordings[("export", "coloradar")]
+    no_lidar = tmp_path / "no_lidar" / run.name
+    shutil.copytree(run, no_lidar)
+    shutil.rmtree(no_lidar / "lidar")
+    no_radar = tmp_path / "no_radar" / run.name
+    shutil.copytree(run, no_radar)
+    shutil.rmtree(no_radar / "single_chip")
+    bag = mounted_recordings[("rosbag1", "coloradar")]
+    damaged = tmp_path / "damaged.bag"
+    damaged.write_bytes(bag.read_bytes()[:4000])
+    for path, expected in (
+        (no_lidar, "lidar/pointclouds: missing"),
+        (no_radar, "single_chip"),
+        (damaged, "damaged"),
+        (tmp_path / "missing", "no such file"),
+    ):
+        assert main(["check-orientation", str(path), "--out", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and expected in err, err
