@@ -47,6 +47,7 @@ def test_card_states_command_time_hardware_and_the_evaluation(evaluation):
 def test_spot_check_numbers_reproduce_from_the_seeds(evaluation):
     import numpy as np
 
+    from radar_diffusion_ros.data.dataset import LEGACY_ARRAY_ORIENTATION
     from radar_diffusion_ros.eval.spot_check import evaluate_rows, regenerate, unpack_bev
     from radar_diffusion_ros.grid import PolarGrid
     from radar_diffusion_ros.model.runner import ConsistencyRunner, EDMRunner
@@ -66,6 +67,7 @@ def test_spot_check_numbers_reproduce_from_the_seeds(evaluation):
         ConsistencyRunner(resources.DEFAULT_MODEL),
         EDMRunner(resources.DEFAULT_TEACHER_MODEL),
         spot["teacher_steps"],
+        array_orientation=spot["record"].get("array_orientation", LEGACY_ARRAY_ORIENTATION),
     )
     assert set(metrics) == set(spot["metrics"])
     for method, expected in spot["metrics"].items():

@@ -96,7 +96,16 @@ def run(args: argparse.Namespace) -> int:
             f"regenerated RAHs differ from {args.dataset}'s rows (max {np.abs(rahs.astype(float) - stored_rahs).max():.4f})"
         )
     spot = evaluate_rows(
-        samples, rahs, bevs, meta.grid, meta.rah_params, cfar_params, model, teacher, args.teacher_steps
+        samples,
+        rahs,
+        bevs,
+        meta.grid,
+        meta.rah_params,
+        cfar_params,
+        model,
+        teacher,
+        args.teacher_steps,
+        array_orientation=meta.array_orientation,
     )
     summary = report["summary"]
     cd_name = "CD (1 step)" if "CD (1 step)" in summary else next(k for k in summary if k.startswith("CD"))

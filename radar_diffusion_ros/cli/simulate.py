@@ -39,6 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--test-fraction", type=float, default=0.2, help="share of each scene's sequences in the test split"
     )
     parser.add_argument(
+        "--splits",
+        default="train,test",
+        help="splits to simulate (default train,test); 'test' alone gives the same test sequences as the full "
+        "dataset, e.g. to re-evaluate a model",
+    )
+    parser.add_argument(
         "--workers", type=int, default=2, help="worker processes, one sequence each at a time (default 2)"
     )
     parser.add_argument(
@@ -66,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             test_fraction=args.test_fraction,
             array_orientation=args.array_orientation,
+            splits=tuple(k.strip() for k in args.splits.split(",") if k.strip()),
         )
         options = PrepareOptions(
             workers=args.workers,
@@ -84,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
             result = simulate_dataset(args.out, plan, options)
             print(
                 f"dataset {args.out}: {result.frames['train']} train + {result.frames['test']} test frames from "
-                f"{len(plan.kinds) * plan.sequences_per_kind} sequences in {result.seconds:.1f} s "
+                f"{len(plan.sequences())} sequences in {result.seconds:.1f} s "
                 f"({result.frames_per_s:.2f} frames/s)"
             )
             if result.preview:

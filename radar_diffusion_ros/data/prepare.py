@@ -642,12 +642,18 @@ class SimulationPlan:
     lidar_params: dict = field(default_factory=dict)
     sequence_params: dict = field(default_factory=dict)
     array_orientation: str = DEFAULT_ARRAY_ORIENTATION  # mounting of the simulated rig's array
+    # Splits to simulate: the sequences (seeds, scenes) of a split do not depend on the others, so
+    # the test split alone is the same data as in the full dataset.
+    splits: tuple[str, ...] = ("train", "test")
 
     def __post_init__(self) -> None:
         try:
             ArrayOrientation.parse(self.array_orientation)
         except ValueError as exc:
             raise PrepareError(str(exc)) from None
+        object.__setattr__(self, "splits", tuple(self.splits))
+        if not self.splits or any(s not in ("train", "test") for s in self.splits):
+            raise PrepareError(f"splits must be a non-empty subset of train, test; got {self.splits}")
         unknown = [k for k in self.kinds if k not in SCENE_KINDS]
         if unknown:
             raise PrepareError(f"unknown scene kinds {unknown}; choose from {', '.join(SCENE_KINDS)}")
@@ -669,13 +675,16 @@ class SimulationPlan:
         for kind in self.kinds:
             for i in range(n):
                 seeds = np.random.default_rng([self.seed, SCENE_KINDS.index(kind), i]).integers(0, 2**31 - 1, 2)
+                split = "test" if i >= n - num_test else "train"
+                if split not in self.splits:
+                    continue
                 out.append(
                     {
                         "name": f"sim_{kind}_run{i}",
                         "kind": kind,
                         "scene_seed": int(seeds[0]),
                         "seed": int(seeds[1]),
-                        "split": "test" if i >= n - num_test else "train",
+                        "split": split,
                         "radar_params": radar,
                         "lidar_params": lidar,
                         "sequence_params": sequence,
@@ -684,7 +693,9 @@ class SimulationPlan:
         return out
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        values = asdict(self)
+        values["kinds"], values["splits"] = list(self.kinds), list(self.splits)
+        return values
 
     @classmethod
     def from_record(cls, values: dict) -> SimulationPlan:

@@ -47,6 +47,7 @@ def provenance_record(meta) -> dict:
         "grid": meta.grid.to_dict(),
         "rah_params": meta.rah_params,
         "bev_params": meta.bev_params,
+        "array_orientation": meta.array_orientation,
     }
 
 
@@ -152,12 +153,17 @@ def evaluate_rows(
     model_runner,
     teacher_runner=None,
     teacher_steps: int = 18,
+    *,
+    array_orientation: str,
 ):
-    """Per-method summaries (dicts), scored as ``radar-diffusion evaluate`` scores them."""
+    """Per-method summaries (dicts), scored as ``radar-diffusion evaluate`` scores them.
+
+    ``array_orientation``: the mounting the samples were recorded (simulated) with.
+    """
     from ..radar.config import RadarConfig
     from ..radar.rah import RAHBuilder
 
-    config = RadarConfig.coloradar()
+    config = RadarConfig.coloradar(orientation=array_orientation)
     detector = OSCFARDetector(RAHBuilder(config, grid, RAHParams.from_dict(rah_params)), OSCFARParams(**cfar_params))
     metrics = {"OS-CFAR": [], "CD (1 step)": []}
     teacher_name = f"EDM (Heun {teacher_steps})"
