@@ -60,7 +60,7 @@ class InProcessNode:
 
 def simulated_sequence(scene: str = "hallway", seed: int = 11, num_frames: int = 12):
     """Radar frames (int16 samples, stamps) and BEV targets of a short simulated sequence."""
-    from radar_diffusion_ros.data.scene import make_scene
+    from radar_diffusion_ros.data.scenes import make_scene
     from radar_diffusion_ros.data.simulator import SequenceParams, SequenceSimulator
 
     sim = SequenceSimulator(make_scene(scene, seed), seed, params=SequenceParams(num_frames=num_frames))

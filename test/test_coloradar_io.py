@@ -18,7 +18,6 @@ from radar_diffusion_ros.data.coloradar import (
     RadarMessage,
     RecordingError,
     RunInfo,
-    cloud_to_points,
     find_runs,
     format_stamp,
     open_recording,
@@ -27,9 +26,10 @@ from radar_diffusion_ros.data.coloradar import (
     parse_stamp,
     write_calibration,
 )
-from radar_diffusion_ros.data.scene import make_scene
+from radar_diffusion_ros.data.scenes import make_scene
 from radar_diffusion_ros.data.simulator import SequenceParams, SequenceSimulator
 from radar_diffusion_ros.geometry import RigidTransform, SensorRig, TransformError, load_coloradar_transform
+from radar_diffusion_ros.pointcloud2 import read_points
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -349,7 +349,8 @@ def test_pointcloud2_of_another_layout_is_read():
         data=data,
         is_dense=False,
     )
-    points = cloud_to_points(msg)
+    assert read_points(msg).shape == (10, 4)
+    points = read_points(msg, drop_invalid=True)
     keep = np.ones(rows * width, dtype=bool)
     keep[3] = False
     assert points.shape == (9, 4)

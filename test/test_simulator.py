@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from radar_diffusion_ros.data import raycast
-from radar_diffusion_ros.data.scene import SCENE_KINDS, SceneBuilder, Trajectory, make_scene, material_array
+from radar_diffusion_ros.data.scenes import SCENE_KINDS, SceneBuilder, Trajectory, make_scene, material_array
 from radar_diffusion_ros.data.simulator import (
     LidarSimParams,
     LidarSimulator,

@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..data.prepare import PrepareOptions, SimulationPlan, simulate_dataset
-    from ..data.scene import SCENE_KINDS, make_scene
+    from ..data.scenes import SCENE_KINDS, make_scene
     from ..data.simulator import SequenceParams, SequenceSimulator
 
     rows = []

@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def frontend_only(args) -> int:
-    from ..data.scene import make_scene
+    from ..data.scenes import make_scene
     from ..data.simulator import SequenceParams, SequenceSimulator
     from ..eval.figures import save_rah_figure
     from ..radar.adc import samples_to_cube
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     if args.frontend_only:
         return frontend_only(args)
     from ..data.bev import BEVBuilder
-    from ..data.scene import make_scene
+    from ..data.scenes import make_scene
     from ..data.simulator import SequenceParams, SequenceSimulator
     from ..eval.figures import save_prediction_figure
     from ..eval.metrics import frame_metrics

@@ -45,27 +45,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true")
 
 
-def cloud_message(typestore, points: np.ndarray, header):
-    """A rosbags sensor_msgs/PointCloud2 laid out as create_cloud makes it."""
-    types = typestore.types
-    point_field = types["sensor_msgs/msg/PointField"]
-    fields = [
-        point_field(name=name, offset=4 * i, datatype=7, count=1) for i, name in enumerate(("x", "y", "z", "intensity"))
-    ]
-    points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 4)
-    return types["sensor_msgs/msg/PointCloud2"](
-        header=header,
-        height=1,
-        width=points.shape[0],
-        fields=fields,
-        is_bigendian=sys.byteorder != "little",
-        point_step=16,
-        row_step=16 * points.shape[0],
-        data=np.frombuffer(points.tobytes(), dtype=np.uint8),
-        is_dense=True,
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     from rosbags.rosbag2 import StoragePlugin, Writer
     from tqdm import tqdm
@@ -74,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from ..data.rosmsgs import ros2_typestore
     from ..model.runner import ConsistencyRunner, ModelError
     from ..pipeline import PipelineSettings, PipelineSettingsError, RadarPipeline
+    from ..pointcloud2 import write_points
     from ..radar.adc import RadarFrameError, check_message_dimensions
     from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
     from ..ros.bag_replay import BagReplayError, open_reader
@@ -179,10 +159,10 @@ def run(args: argparse.Namespace) -> int:
             writer.write(
                 dense,
                 timestamp,
-                store.serialize_cdr(cloud_message(store, output.points, header), "sensor_msgs/msg/PointCloud2"),
+                store.serialize_cdr(write_points(store, output.points, header), "sensor_msgs/msg/PointCloud2"),
             )
             if cfar is not None:
-                cloud = cloud_message(store, pipeline.cfar_points(output.cube), header)
+                cloud = write_points(store, pipeline.cfar_points(output.cube), header)
                 writer.write(cfar, timestamp, store.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2"))
             processed += 1
             points_per_frame.append(len(output.points))

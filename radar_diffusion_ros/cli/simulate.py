@@ -11,7 +11,7 @@ FORMATS = ("dataset", "rosbag1", "rosbag2", "export")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..data.scene import SCENE_KINDS
+    from ..data.scenes import SCENE_KINDS
 
     parser.add_argument("--out", type=Path, required=True, help="output folder (a dataset, or a root of runs)")
     parser.add_argument(

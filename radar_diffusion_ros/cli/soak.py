@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def simulated_frames(count: int, seed: int) -> list[np.ndarray]:
-    from ..data.scene import SCENE_KINDS, make_scene
+    from ..data.scenes import SCENE_KINDS, make_scene
     from ..data.simulator import SequenceParams, SequenceSimulator
 
     frames = []
@@ -130,11 +130,9 @@ def run(args: argparse.Namespace) -> int:
     }
     (args.out / "soak.json").write_text(json.dumps(report, indent=2))
     try:
-        import matplotlib
+        from ..plotting import pyplot, save_png
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(7, 3.5))
         ax.plot(rss_at, rss_mb)
         ax.axvline(args.warmup, color="0.6", linestyle="--", label="memory baseline")
@@ -143,8 +141,7 @@ def run(args: argparse.Namespace) -> int:
         ax.set_title("radar_diffusion_node memory during the soak")
         ax.legend()
         fig.tight_layout()
-        fig.savefig(args.out / "soak_rss.png", dpi=110)
-        plt.close(fig)
+        save_png(fig, args.out / "soak_rss.png")
     except ImportError:
         pass
     print(json.dumps(report, indent=2))

@@ -37,7 +37,7 @@ from ..radar.config import RadarConfig
 from ..radar.rah import RAHBuilder, RAHParams
 from .bev import BEVBuilder, BEVParams
 from .dataset import DatasetMeta, DatasetWriter, SequenceInfo
-from .scene import SCENE_KINDS
+from .scenes import SCENE_KINDS
 
 MANIFEST = "simulation.json"
 STORE_ADC = ("none", "test", "all")
@@ -237,7 +237,7 @@ def _run_recording(task: dict, options: PrepareOptions, out) -> dict:
 def sequence_simulator(task: dict):
     """The SequenceSimulator of one planned sequence (``SimulationPlan.sequences()`` entry or the
     ``provenance["simulation"]`` record of a simulated dataset)."""
-    from .scene import make_scene
+    from .scenes import make_scene
     from .simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
     return SequenceSimulator(
@@ -303,7 +303,7 @@ def _run_simulation(task: dict, options: PrepareOptions, out) -> dict:
 def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
     """Simulate one sequence into a ColoRadar recording (bag or export folder), all sensors in time order."""
     from .coloradar import BagWriter, ExportWriter
-    from .scene import make_scene
+    from .scenes import make_scene
     from .simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
     sim = SequenceSimulator(
@@ -731,7 +731,7 @@ def simulate_recordings(
 
 def save_preview(root: str | Path, path: str | Path | None = None, samples: int = 6, seed: int = 0) -> Path:
     """PNG of random samples: RAH | BEV target | LiDAR points (bird's-eye), one row each."""
-    from ..eval.figures import _pyplot, bev_panel, polar_panel
+    from ..plotting import bev_panel, polar_panel, pyplot, save_png
     from .dataset import DatasetSplit
 
     root = Path(root)
@@ -747,7 +747,7 @@ def save_preview(root: str | Path, path: str | Path | None = None, samples: int 
             rows += [(split_name, split, int(i)) for i in sorted(picks)]
     if not rows:
         raise PrepareError(f"{root}: no frames to preview")
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(rows), 3, figsize=(14, 4.2 * len(rows)), squeeze=False)
     for ax_row, (split_name, split, index) in zip(axes, rows):
         grid = split.meta.grid
@@ -759,7 +759,4 @@ def save_preview(root: str | Path, path: str | Path | None = None, samples: int 
         )
         bev_panel(ax_row[2], grid, "LiDAR points (radar frame)", clouds=[(split.lidar(index), "LiDAR", "tab:red", 1)])
     fig.tight_layout()
-    path = Path(path) if path else root / "preview.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save_png(fig, Path(path) if path else root / "preview.png", dpi=80)

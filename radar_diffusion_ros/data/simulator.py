@@ -40,7 +40,7 @@ from ..radar.adc import cube_to_samples
 from ..radar.config import SPEED_OF_LIGHT_MPS, RadarConfig
 from ..radar.rah import range_window
 from .raycast import FLOOR, SEGMENT, cast, visible
-from .scene import MATERIALS, Scene, Trajectory, material_array
+from .scenes import MATERIALS, Scene, Trajectory, material_array
 
 C = SPEED_OF_LIGHT_MPS
 

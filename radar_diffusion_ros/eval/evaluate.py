@@ -371,32 +371,20 @@ def write_frames_csv(result: EvaluationResult, path: Path) -> None:
 
 def save_cdf_figure(result: EvaluationResult, path: Path) -> Path:
     """CDF of per-frame Chamfer distances, one panel per scene, one curve per method (paper Fig. 5)."""
-    import matplotlib
+    from ..plotting import cdf_panel, pyplot, save_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     scenes = result.scenes
     cols = min(3, len(scenes))
     rows = math.ceil(len(scenes) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False)
     for ax, scene in zip(axes.flat, scenes):
-        for method in result.methods:
-            values = np.sort([m.chamfer_m for m in result.frames[method][scene] if math.isfinite(m.chamfer_m)])
-            if values.size:
-                ax.plot(values, np.arange(1, values.size + 1) / values.size, label=method)
-        ax.set_title(scene)
-        ax.set_xlabel("Chamfer distance (m)")
-        ax.set_ylabel("CDF")
-        ax.set_xlim(left=0)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        curves = {method: [m.chamfer_m for m in result.frames[method][scene]] for method in result.methods}
+        cdf_panel(ax, curves, scene, "Chamfer distance (m)")
     for ax in list(axes.flat)[len(scenes) :]:
         ax.axis("off")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def write_report(result: EvaluationResult, out_dir: Path, title: str, extra: dict | None = None) -> dict[str, Path]:

@@ -1,4 +1,7 @@
-"""PNG figures: polar and bird's-eye views of RAHs, BEV images and point clouds (matplotlib, Agg)."""
+"""PNG figures of one frame: polar and bird's-eye views of RAHs, BEV images and point clouds.
+
+The panels and the matplotlib backend are :mod:`radar_diffusion_ros.plotting`'s.
+"""
 
 from __future__ import annotations
 
@@ -7,56 +10,14 @@ from pathlib import Path
 import numpy as np
 
 from ..grid import PolarGrid
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def polar_panel(ax, image: np.ndarray, grid: PolarGrid, title: str, cmap: str = "viridis", vmin=None, vmax=None):
-    """Image in its own coordinates: range (m) up, azimuth (deg) across with the radar's left on the left."""
-    extent = (np.rad2deg(grid.azimuth_max_rad), np.rad2deg(grid.azimuth_min_rad), 0.0, grid.max_range_m)
-    handle = ax.imshow(
-        np.asarray(image)[:, ::-1], origin="lower", aspect="auto", extent=extent, cmap=cmap, vmin=vmin, vmax=vmax
-    )
-    ax.set_xlabel("azimuth (deg, + = left)")
-    ax.set_ylabel("range (m)")
-    ax.set_title(title)
-    return handle
-
-
-def bev_panel(ax, grid: PolarGrid, title: str, image: np.ndarray | None = None, clouds=(), cmap: str = "magma"):
-    """Bird's-eye view with x forward (up) and y left (left): an image and/or point clouds.
-
-    ``clouds`` is a sequence of ``(points (N, >=2), label, colour, size)``.
-    """
-    if image is not None:
-        raster, extent = grid.to_cartesian(image, resolution_m=grid.max_range_m / 400)
-        ax.imshow(raster, extent=extent, cmap=cmap, interpolation="nearest")
-    for points, label, colour, size in clouds:
-        points = np.asarray(points, dtype=np.float64).reshape(len(points), -1) if len(points) else np.zeros((0, 2))
-        ax.scatter(points[:, 1], points[:, 0], s=size, c=colour, label=f"{label} ({len(points)})", linewidths=0)
-    r = grid.max_range_m
-    ax.set_xlim(r, -r)
-    ax.set_ylim(min(0.0, r * float(np.cos(grid.azimuth_max_rad))), r)
-    ax.set_aspect("equal")
-    ax.set_xlabel("y (m, left)")
-    ax.set_ylabel("x (m, forward)")
-    ax.set_title(title)
-    if clouds:
-        ax.legend(loc="lower left", fontsize=7, markerscale=3)
+from ..plotting import bev_panel, polar_panel, pyplot, save_png
 
 
 def save_rah_figure(
     path: str | Path, rah: np.ndarray, grid: PolarGrid, cfar_points: np.ndarray | None = None, title: str = ""
 ) -> Path:
     """RAH in polar coordinates and as a bird's-eye view, with optional OS-CFAR points."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.2))
     handle = polar_panel(axes[0], rah, grid, "RAH (polar)", vmin=0, vmax=1)
     fig.colorbar(handle, ax=axes[0], fraction=0.046)
@@ -65,11 +26,7 @@ def save_rah_figure(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def save_prediction_figure(
@@ -83,7 +40,7 @@ def save_prediction_figure(
     title: str = "",
 ) -> Path:
     """RAH | predicted BEV | dense points against the reference (LiDAR) points."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(17, 5.4))
     polar_panel(axes[0], rah, grid, "RAH (model input)", vmin=0, vmax=1)
     if bev is not None:
@@ -100,8 +57,4 @@ def save_prediction_figure(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)

@@ -110,7 +110,7 @@ class _NoExtrinsicTruth:
         self._sim = {}
 
     def _simulator(self, name: str):
-        from ..data.scene import make_scene
+        from ..data.scenes import make_scene
         from ..data.simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
         if name not in self._sim:
@@ -279,9 +279,9 @@ def realism_markdown(report: dict) -> str:
 
 
 def save_realism_figure(path: Path, report: dict, examples, grid) -> Path:
-    from .figures import _pyplot, bev_panel, polar_panel
+    from ..plotting import bev_panel, polar_panel, pyplot, save_png
 
-    plt = _pyplot()
+    plt = pyplot()
     rows = len(examples) + 1
     fig, axes = plt.subplots(rows, 2, figsize=(12, 4.4 * rows), squeeze=False)
     for ax_row, (scene, index, rah, bev, points) in zip(axes, examples):
@@ -320,6 +320,4 @@ def save_realism_figure(path: Path, report: dict, examples, grid) -> Path:
     ax_stats.set_title("angular smearing")
     ax_stats.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=80)

@@ -55,33 +55,6 @@ def points_to_cloud(points: np.ndarray, header: Header) -> PointCloud2:
     return msg
 
 
-class CloudFormatError(ValueError):
-    pass
-
-
-def cloud_to_points(msg: PointCloud2, fields: tuple[str, ...] = XYZI_FIELDS) -> np.ndarray:
-    """Read float32 fields of any PointCloud2 into ``(N, len(fields))`` (missing intensity -> 0)."""
-    by_name = {f.name: f for f in msg.fields}
-    count = msg.width * msg.height
-    if count == 0:
-        return np.zeros((0, len(fields)), dtype=np.float32)
-    if msg.point_step <= 0 or len(msg.data) < msg.point_step * count:
-        raise CloudFormatError(f"data has {len(msg.data)} bytes, expected {msg.point_step} x {count}")
-    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8, count=msg.point_step * count).reshape(count, msg.point_step)
-    out = np.zeros((count, len(fields)), dtype=np.float32)
-    order = ">" if msg.is_bigendian else "<"
-    for i, name in enumerate(fields):
-        f = by_name.get(name)
-        if f is None:
-            if name == "intensity":
-                continue
-            raise CloudFormatError(f"cloud has no field '{name}'")
-        if f.datatype != PointField.FLOAT32:
-            raise CloudFormatError(f"field '{name}' is datatype {f.datatype}, expected FLOAT32")
-        out[:, i] = raw[:, f.offset : f.offset + 4].copy().view(f"{order}f4")[:, 0]
-    return out
-
-
 def image_32fc1(image: np.ndarray, header: Header) -> Image:
     image = np.ascontiguousarray(image, dtype=np.float32)
     msg = Image()

@@ -23,9 +23,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 
+from ..pointcloud2 import read_points as cloud_to_points
 from ..radar.config import Waveform
 from .dds import apply_large_frame_profile
-from .messages import cloud_to_points, radar_cube_msg, stamp_to_seconds
+from .messages import radar_cube_msg, stamp_to_seconds
 
 
 def params_file() -> Path:

@@ -1,0 +1,82 @@
+"""Procedural 2.5-D scenes of the kinds ColoRadar covers, materials, and handheld trajectories.
+
+A scene is a floor at z = 0, an optional flat ceiling, vertical wall segments with a height
+interval, prisms (furniture, trunks, bushes: vertical sides plus horizontal top/bottom faces) and
+point features (poles, legs, corners: strong radar scatterers). One module per kind:
+:mod:`.hallway`, :mod:`.rooms` (``lab`` and ``classroom``), :mod:`.mine`, :mod:`.outdoor`; shared
+pieces in :mod:`.materials`, :mod:`.shapes` (polygons, free-space fields), :mod:`.builder`
+(:class:`Scene`, :class:`SceneBuilder`) and :mod:`.trajectory`.
+
+Free space of rooms, corridors and tunnels is a signed field (positive = free, union = max); its
+zero contour (contourpy) becomes the walls, with a smooth random field added for rough rock.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .builder import Feature, Scene, SceneBuilder, along_walls
+from .hallway import hallway_scene
+from .materials import MATERIAL_INDEX, MATERIALS, Material, material_array
+from .mine import mine_scene
+from .outdoor import outdoor_scene
+from .rooms import classroom_scene, lab_scene
+from .shapes import FreeSpace, convex_ccw, densify, random_curve, rectangle, regular_polygon, simplify_polyline
+from .trajectory import Trajectory
+
+SCENE_KINDS = ("hallway", "lab", "classroom", "mine", "outdoor")
+
+# ColoRadar scene -> the simulated kind that resembles it.
+COLORADAR_SCENE_KIND = {
+    "ec_hallways": "hallway",
+    "arpg_lab": "lab",
+    "aspen": "lab",
+    "edgar_classroom": "classroom",
+    "edgar_army": "mine",
+    "outdoors": "outdoor",
+    "longboard": "outdoor",
+}
+
+GENERATORS = {
+    "hallway": hallway_scene,
+    "lab": lab_scene,
+    "classroom": classroom_scene,
+    "mine": mine_scene,
+    "outdoor": outdoor_scene,
+}
+
+
+def make_scene(kind: str, seed: int) -> Scene:
+    """A random scene of ``kind`` (one of :data:`SCENE_KINDS`), reproducible from ``seed``."""
+    if kind not in GENERATORS:
+        raise ValueError(f"unknown scene kind {kind!r}; choose from {', '.join(SCENE_KINDS)}")
+    return GENERATORS[kind](np.random.default_rng(seed), seed=seed)
+
+
+__all__ = [
+    "COLORADAR_SCENE_KIND",
+    "GENERATORS",
+    "MATERIALS",
+    "MATERIAL_INDEX",
+    "SCENE_KINDS",
+    "Feature",
+    "FreeSpace",
+    "Material",
+    "Scene",
+    "SceneBuilder",
+    "Trajectory",
+    "along_walls",
+    "classroom_scene",
+    "convex_ccw",
+    "densify",
+    "hallway_scene",
+    "lab_scene",
+    "make_scene",
+    "material_array",
+    "mine_scene",
+    "outdoor_scene",
+    "random_curve",
+    "rectangle",
+    "regular_polygon",
+    "simplify_polyline",
+]
