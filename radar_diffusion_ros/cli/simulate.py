@@ -48,6 +48,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--adc-stride", type=int, default=10, help="keep the ADC of every N-th frame (default 10)")
     parser.add_argument("--max-offset", type=float, default=0.05, help="radar-LiDAR pairing: max stamp offset in s")
+    parser.add_argument(
+        "--heatmaps",
+        action="store_true",
+        help="export format: also write ColoRadar's own heatmaps of every radar frame (single_chip/heatmaps/)",
+    )
     parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -74,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         )
     except PrepareError as exc:
         raise CliError(str(exc)) from None
+    if args.heatmaps and args.format != "export":
+        raise CliError(f"--heatmaps needs --format export (got {args.format})")
     if args.out.exists() and any(args.out.iterdir()):
         raise CliError(f"{args.out}: exists and is not empty")
     try:
@@ -87,7 +94,9 @@ def run(args: argparse.Namespace) -> int:
             if result.preview:
                 print(f"preview: {result.preview}")
         else:
-            result = simulate_recordings(args.out, plan, args.format, options, storage=args.storage)
+            result = simulate_recordings(
+                args.out, plan, args.format, options, storage=args.storage, heatmaps=args.heatmaps
+            )
             print(
                 f"{args.format} recordings in {args.out}: {result['sequences']} sequences, {result['frames']} radar frames "
                 f"in {result['seconds']:.1f} s; prepare with: radar-diffusion prepare {args.out} --out <dataset>"

@@ -302,7 +302,8 @@ def _run_simulation(task: dict, options: PrepareOptions, out) -> dict:
 
 def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
     """Simulate one sequence into a ColoRadar recording (bag or export folder), all sensors in time order."""
-    from .coloradar import BagWriter, ExportWriter
+    from ..radar.coloradar_heatmap import HeatmapConfig, cube_to_heatmap
+    from .coloradar import BagWriter, ExportWriter, HeatmapWriter
     from .scenes import make_scene
     from .simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
@@ -314,8 +315,11 @@ def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
         params=SequenceParams(**task["sequence_params"]),
     )
     fmt, path = task["format"], Path(task["path"])
+    heatmaps = None
     if fmt == "export":
         writer = ExportWriter(path)
+        if task.get("heatmaps"):
+            heatmaps = HeatmapWriter(path, HeatmapConfig.packaged())
     else:
         writer = BagWriter(path, 1 if fmt == "rosbag1" else 2, task.get("storage", "mcap"), rig=sim.rig)
     waveform = sim.radar.config.waveform
@@ -326,7 +330,12 @@ def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
     try:
         for stamp, kind, i in sorted(events):
             if kind == 0:
-                writer.write_radar(stamp, sim.radar_frame(i).samples, waveform)
+                samples = sim.radar_frame(i).samples
+                writer.write_radar(stamp, samples, waveform)
+                if heatmaps is not None:
+                    # As ARPG's processing computes them from the cube, whatever the rig's mounting.
+                    cube = samples_to_cube(samples, waveform)
+                    heatmaps.write(stamp, cube_to_heatmap(cube, sim.radar.config, heatmaps.config, azimuth_sign=1))
                 out(("progress", 1))
             elif kind == 1:
                 writer.write_lidar(stamp, sim.lidar_scan(i).points)
@@ -334,6 +343,8 @@ def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
                 writer.write_pose(stamp, positions[i], quaternions[i])
     finally:
         writer.close()
+        if heatmaps is not None:
+            heatmaps.close()
     return {"frames": len(sim.radar_times_s), "warnings": [], "pairing": {}, "waveform": asdict(waveform)}
 
 
@@ -689,15 +700,19 @@ def simulate_recordings(
     options: PrepareOptions | None = None,
     storage: str = "mcap",
     log=print,
+    heatmaps: bool = False,
 ) -> dict:
     """Simulate the plan's sequences as ColoRadar recordings under ``out``: ``<name>.bag`` (rosbag1),
     ``<name>/`` ROS 2 bags (rosbag2) or export run folders (export), with ``calib/`` and the
-    manifest ``simulation.json`` (sequences, seeds, split) that ``prepare`` uses.
+    manifest ``simulation.json`` (sequences, seeds, split) that ``prepare`` uses. ``heatmaps``
+    (export only) adds ColoRadar's own heatmaps of every radar frame (``single_chip/heatmaps/``).
     """
     from .coloradar import write_calibration
 
     if fmt not in ("rosbag1", "rosbag2", "export"):
         raise PrepareError(f"recording format must be rosbag1, rosbag2 or export, got {fmt!r}")
+    if heatmaps and fmt != "export":
+        raise PrepareError(f"heatmaps are written into export run folders only, not {fmt}")
     options = options or PrepareOptions()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -706,7 +721,7 @@ def simulate_recordings(
     tasks = []
     for i, spec in enumerate(specs):
         path = out / (spec["name"] + (".bag" if fmt == "rosbag1" else ""))
-        tasks.append({"id": i, "format": fmt, "storage": storage, "path": str(path), **spec})
+        tasks.append({"id": i, "format": fmt, "storage": storage, "path": str(path), "heatmaps": heatmaps, **spec})
     manifest = {
         "format": fmt,
         "storage": storage if fmt == "rosbag2" else None,

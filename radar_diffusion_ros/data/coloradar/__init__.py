@@ -15,10 +15,12 @@ run (``<date>_<scene>_runN``)::
 with the calibration in ``<root>/calib/`` (``single_chip/*.txt``, ``transforms/*.txt``).
 
 Modules: :mod:`.messages` (message types, calibration, timestamps), :mod:`.readers`,
-:mod:`.writers`, :mod:`.salvage` (damaged bags), :mod:`.runs` (run discovery, the paper's split),
+:mod:`.writers`, :mod:`.heatmaps` (ColoRadar's own heatmaps), :mod:`.salvage` (damaged bags), :mod:`.runs` (run discovery, the paper's split),
 :mod:`.pairing` (radar/LiDAR frame pairing). Every public name is importable from this package.
 """
 
+from ...radar.coloradar_heatmap import HeatmapConfig, HeatmapError, cube_to_heatmap
+from .heatmaps import HEATMAP_DIR, HeatmapReader, HeatmapWriter, heatmap_config_for_run, read_heatmap
 from .messages import (
     WORLD_FRAME,
     Calibration,
@@ -40,6 +42,7 @@ from .salvage import salvage
 from .writers import BagWriter, ExportWriter
 
 __all__ = [
+    "HEATMAP_DIR",
     "PAPER_EXCLUDED",
     "PAPER_TRAIN_RUNS",
     "RUN_NAME",
@@ -47,6 +50,10 @@ __all__ = [
     "BagRecording",
     "BagWriter",
     "Calibration",
+    "HeatmapConfig",
+    "HeatmapError",
+    "HeatmapReader",
+    "HeatmapWriter",
     "ExportRecording",
     "ExportWriter",
     "LidarMessage",
@@ -56,14 +63,17 @@ __all__ = [
     "Recording",
     "RecordingError",
     "RunInfo",
+    "cube_to_heatmap",
     "find_runs",
     "format_stamp",
     "header_stamp_ns",
+    "heatmap_config_for_run",
     "open_recording",
     "pair_frames",
     "paper_split",
     "parse_run_name",
     "parse_stamp",
+    "read_heatmap",
     "read_timestamps",
     "salvage",
     "stamp_parts",
