@@ -3,7 +3,9 @@
 A scene is a floor at z = 0, an optional flat ceiling, vertical wall segments with a height
 interval, prisms (furniture, trunks, bushes: vertical sides plus horizontal top/bottom faces) and
 point features (poles, legs, corners: strong radar scatterers). One module per kind:
-:mod:`.hallway`, :mod:`.rooms` (``lab`` and ``classroom``), :mod:`.mine`, :mod:`.outdoor`; shared
+:mod:`.hallway`, :mod:`.rooms` (``lab`` and ``classroom``), :mod:`.mine`, :mod:`.outdoor`, and the
+one-sided kinds that tell left from right (:mod:`.one_sided`): :mod:`.side_wall`, :mod:`.corner`
+(L-corners), :mod:`.side_openings`, :mod:`.side_objects`; shared
 pieces in :mod:`.materials`, :mod:`.shapes` (polygons, free-space fields), :mod:`.builder`
 (:class:`Scene`, :class:`SceneBuilder`) and :mod:`.trajectory`.
 
@@ -16,15 +18,31 @@ from __future__ import annotations
 import numpy as np
 
 from .builder import Feature, Scene, SceneBuilder, along_walls
+from .corner import corner_scene
 from .hallway import hallway_scene
 from .materials import MATERIAL_INDEX, MATERIALS, Material, material_array
 from .mine import mine_scene
 from .outdoor import outdoor_scene
 from .rooms import classroom_scene, lab_scene
 from .shapes import FreeSpace, convex_ccw, densify, random_curve, rectangle, regular_polygon, simplify_polyline
+from .side_objects import side_objects_scene
+from .side_openings import side_openings_scene
+from .side_wall import side_wall_scene
 from .trajectory import Trajectory
 
-SCENE_KINDS = ("hallway", "lab", "classroom", "mine", "outdoor")
+# New kinds go at the end: SimulationPlan derives each sequence's seeds from the kind's index.
+SCENE_KINDS = (
+    "hallway",
+    "lab",
+    "classroom",
+    "mine",
+    "outdoor",
+    "side_wall",
+    "corner",
+    "side_openings",
+    "side_objects",
+)
+ONE_SIDED_KINDS = ("side_wall", "corner", "side_openings", "side_objects")
 
 # ColoRadar scene -> the simulated kind that resembles it.
 COLORADAR_SCENE_KIND = {
@@ -43,6 +61,10 @@ GENERATORS = {
     "classroom": classroom_scene,
     "mine": mine_scene,
     "outdoor": outdoor_scene,
+    "side_wall": side_wall_scene,
+    "corner": corner_scene,
+    "side_openings": side_openings_scene,
+    "side_objects": side_objects_scene,
 }
 
 
@@ -56,6 +78,7 @@ def make_scene(kind: str, seed: int) -> Scene:
 __all__ = [
     "COLORADAR_SCENE_KIND",
     "GENERATORS",
+    "ONE_SIDED_KINDS",
     "MATERIALS",
     "MATERIAL_INDEX",
     "SCENE_KINDS",
@@ -67,6 +90,7 @@ __all__ = [
     "Trajectory",
     "along_walls",
     "classroom_scene",
+    "corner_scene",
     "convex_ccw",
     "densify",
     "hallway_scene",
@@ -78,5 +102,8 @@ __all__ = [
     "random_curve",
     "rectangle",
     "regular_polygon",
+    "side_objects_scene",
+    "side_openings_scene",
+    "side_wall_scene",
     "simplify_polyline",
 ]
