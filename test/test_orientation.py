@@ -165,16 +165,16 @@ def test_simulated_datasets_record_their_mounting(tmp_path):
 
 @pytest.fixture(scope="module")
 def mounted_recordings(tmp_path_factory):
-    """Short simulated recordings of both mountings, in each recording format."""
+    """Short simulated recordings of both mountings, of one-sided scenes, in each recording format."""
     from radar_diffusion_ros.data.prepare import SimulationPlan, simulate_recordings
 
     root = tmp_path_factory.mktemp("mounted")
     cases = {}
     for fmt, orientation, kind in (
-        ("export", "coloradar", "lab"),
-        ("rosbag2", "ti_upright", "classroom"),
-        ("rosbag1", "coloradar", "hallway"),
-        ("export", "ti_upright", "hallway"),
+        ("export", "coloradar", "side_wall"),
+        ("rosbag2", "ti_upright", "corner"),
+        ("rosbag1", "coloradar", "side_objects"),
+        ("export", "ti_upright", "side_openings"),
     ):
         plan = SimulationPlan(
             kinds=(kind,),
@@ -185,9 +185,8 @@ def mounted_recordings(tmp_path_factory):
             array_orientation=orientation,
         )
         out = root / f"{fmt}_{orientation}"
-        simulate_recordings(out, plan, fmt, log=lambda *a, **k: None)
-        run = next(p for p in sorted(out.iterdir()) if p.name.startswith("sim_"))
-        cases[(fmt, orientation)] = run
+        simulate_recordings(out, plan, fmt, log=lambda *a, **k: None, heatmaps=fmt == "export")
+        cases[(fmt, orientation)] = next(p for p in sorted(out.iterdir()) if p.name.startswith("sim_"))
     return cases
 
 
@@ -204,11 +203,20 @@ def test_check_orientation_picks_the_simulated_mounting(mounted_recordings, case
     report = capsys.readouterr().out
     assert f"the configured mounting '{truth}' fits" in report and "Chamfer ratio" in report
     result = json.loads((tmp_path / "check_orientation.json").read_text())
-    assert result["best"] == truth and result["frames"] == 6
-    assert result["chamfer_ratio"] > 1.2, result["chamfer_ratio"]
+    assert result["best"] == truth and result["frames"] >= 5  # of 6 (one may have no scan within 50 ms)
+    assert result["chamfer_ratio"] > 1.5, result["chamfer_ratio"]
+    assert result["chamfer_frame_share"] == result["correlation_frame_share"] == 1.0
     means = result["mountings"]
     assert means[truth]["mean_correlation"] > means[mirror]["mean_correlation"]
     assert (tmp_path / "check_orientation.png").stat().st_size > 10_000
+    if case[0] == "export":
+        # The run's heatmaps were written as ARPG computes them, whatever the rig: 'coloradar'.
+        heatmaps = result["heatmaps"]
+        assert heatmaps["frames"] == result["frames"] and heatmaps["best"] == "coloradar"
+        assert heatmaps["mean_correlation"]["coloradar"] > heatmaps["mean_correlation"]["ti_upright"] + 0.1
+        assert "follow the 'coloradar' convention" in report
+    else:
+        assert result["heatmaps"] is None
     if case == ("rosbag2", "ti_upright"):
         # Configured the other way round, it says so and exits 1.
         assert main(["check-orientation", str(run), "--out", str(tmp_path), "--array-orientation", mirror]) == 1
@@ -219,21 +227,30 @@ def test_check_orientation_bad_input_is_one_line(mounted_recordings, tmp_path, c
     import shutil
 
     run = mounted_recordings[("export", "coloradar")]
-    no_lidar = tmp_path / "no_lidar" / run.name
-    shutil.copytree(run, no_lidar)
+
+    def copy(name):
+        target = tmp_path / name / run.name
+        shutil.copytree(run.parent / "calib", target.parent / "calib")
+        shutil.copytree(run, target)
+        return target
+
+    no_lidar = copy("no_lidar")
     shutil.rmtree(no_lidar / "lidar")
-    no_radar = tmp_path / "no_radar" / run.name
-    shutil.copytree(run, no_radar)
-    shutil.rmtree(no_radar / "single_chip")
+    no_radar = copy("no_radar")
+    shutil.rmtree(no_radar / "single_chip" / "adc_samples")
+    resized = copy("resized_heatmaps")
+    heatmap = resized / "single_chip" / "heatmaps" / "data" / "heatmap_0.bin"
+    heatmap.write_bytes(heatmap.read_bytes()[: heatmap.stat().st_size // 2])
     bag = mounted_recordings[("rosbag1", "coloradar")]
     damaged = tmp_path / "damaged.bag"
     damaged.write_bytes(bag.read_bytes()[:4000])
     for path, expected in (
         (no_lidar, "lidar/pointclouds: missing"),
-        (no_radar, "single_chip"),
+        (no_radar, "adc_samples"),
+        (resized, "heatmap_0.bin"),
         (damaged, "damaged"),
         (tmp_path / "missing", "no such file"),
     ):
-        assert main(["check-orientation", str(path), "--out", str(tmp_path / "out")]) == 2
+        assert main(["check-orientation", str(path), "--out", str(tmp_path / "out")]) == 2, expected
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and expected in err, err

@@ -33,6 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=Path("check_orientation"),
         help="folder for the PNG and JSON (default ./check_orientation)",
     )
+    parser.add_argument(
+        "--no-heatmaps",
+        action="store_true",
+        help="do not compare with the run's own ColoRadar heatmaps (single_chip/heatmaps)",
+    )
 
 
 def _paired_frames(recording, max_offset_s: float, counts: dict):
@@ -52,8 +57,9 @@ def _paired_frames(recording, max_offset_s: float, counts: dict):
 def run(args: argparse.Namespace) -> int:
     from ..data.bev import BEVBuilder
     from ..data.coloradar import Calibration, RecordingError, open_recording
-    from ..eval.orientation_check import OrientationChecker, save_orientation_figure
-    from ..radar.adc import RadarFrameError
+    from ..eval.orientation_check import HeatmapComparison, OrientationChecker, save_orientation_figure
+    from ..radar.adc import RadarFrameError, samples_to_cube
+    from ..radar.coloradar_heatmap import HeatmapError
     from ..radar.config import RadarConfigError
 
     if args.frames < 1 or args.stride < 1:
@@ -64,25 +70,29 @@ def run(args: argparse.Namespace) -> int:
     except RecordingError as exc:
         raise CliError(str(exc)) from None
     radar_config = calibration.radar.with_orientation(args.array_orientation)
+    heatmaps = None if args.no_heatmaps else _open_heatmaps(args.recording)
     counts = {"radar": 0, "lidar": 0}
-    checker = None
+    checker = comparison = shown = None
     bev = BEVBuilder(lidar_to_radar=calibration.rig.lidar_to_radar)
-    shown = None
-    stamps = []
     try:
         for i, pair in enumerate(_paired_frames(recording, args.max_offset, counts)):
             if i % args.stride:
                 continue
             if checker is None:
                 checker = OrientationChecker(radar_config.with_waveform(pair.radar.waveform), bev.grid)
+                if heatmaps is not None:
+                    comparison = HeatmapComparison(checker.config, heatmaps.config)
             target, lidar_points = bev(pair.lidar.points)
-            views = checker.add_samples(pair.radar.samples, pair.radar.waveform, target, lidar_points)
-            stamps.append(pair.radar.stamp_ns)
+            cube = samples_to_cube(pair.radar.samples, pair.radar.waveform)
+            views = checker.add_frame(cube, target, lidar_points)
+            recorded = _heatmap_at(heatmaps, pair.radar.stamp_ns)
+            if comparison is not None and recorded is not None:
+                comparison.add_frame(cube, recorded)
             if shown is None or len(lidar_points) > len(shown.lidar_points):
                 shown = views
             if checker.frames >= args.frames:
                 break
-    except (RecordingError, RadarFrameError, RadarConfigError) as exc:
+    except (RecordingError, RadarFrameError, RadarConfigError, HeatmapError) as exc:
         raise CliError(f"{args.recording}: {exc}") from None
     for warning in recording.warnings:
         print(f"warning: {warning}")
@@ -95,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
             f"{args.recording}: none of its {counts['radar']} radar frames has a LiDAR scan within {args.max_offset} s"
         )
     verdict = checker.verdict()
+    if comparison is not None:
+        verdict.heatmaps = comparison.summary()
     args.out.mkdir(parents=True, exist_ok=True)
     figure = save_orientation_figure(
         args.out / "check_orientation.png",
@@ -110,6 +122,30 @@ def run(args: argparse.Namespace) -> int:
     if verdict.best is None:
         return EXIT_NO_VERDICT
     return 0 if verdict.configured_fits else EXIT_MIRROR_FITS
+
+
+def _open_heatmaps(recording: Path):
+    """The run folder's ColoRadar heatmaps, or None when it carries none (bags carry none here)."""
+    from ..data.coloradar.heatmaps import HEATMAP_DIR, HeatmapReader
+    from ..radar.coloradar_heatmap import HeatmapError
+
+    if not (recording / HEATMAP_DIR / "data").is_dir():
+        return None
+    try:
+        return HeatmapReader(recording)
+    except HeatmapError as exc:
+        raise CliError(f"{recording}: {exc}") from None
+
+
+def _heatmap_at(heatmaps, stamp_ns: int, tolerance_ns: int = 5_000_000):
+    """The recorded heatmap of the radar frame at ``stamp_ns`` (the same frame: within 5 ms), or None."""
+    if heatmaps is None or not len(heatmaps):
+        return None
+    stamps = heatmaps.stamps_ns
+    index = min(range(len(stamps)), key=lambda i: abs(stamps[i] - stamp_ns))
+    if abs(stamps[index] - stamp_ns) > tolerance_ns:
+        return None
+    return heatmaps.heatmap(index)
 
 
 def _json_number(value):
@@ -130,7 +166,10 @@ def _print_report(args, verdict, figure: Path) -> None:
     if verdict.heatmaps:
         hm = verdict.heatmaps
         values = ", ".join(f"{k} {v:.4f}" for k, v in hm["mean_correlation"].items())
-        print(f"ColoRadar heatmaps ({hm['frames']} frames): correlation with ours {values}: {hm['best']} matches")
+        print(
+            f"the run's own ColoRadar heatmaps ({hm['frames']} frames), intensity correlation with ours computed as "
+            f"{values}: they follow the '{hm['best']}' convention"
+        )
     if verdict.best is None:
         print(f"verdict: no clear verdict ({verdict.reason})")
     elif verdict.configured_fits:

@@ -38,7 +38,7 @@ from ..radar.orientation import DEFAULT_ARRAY_ORIENTATION, ArrayOrientation
 from ..radar.rah import RAHBuilder, RAHParams
 from .bev import BEVBuilder, BEVParams
 from .dataset import LEGACY_ARRAY_ORIENTATION, DatasetMeta, DatasetWriter, SequenceInfo
-from .scene import SCENE_KINDS
+from .scenes import SCENE_KINDS
 
 MANIFEST = "simulation.json"
 STORE_ADC = ("none", "test", "all")
@@ -247,7 +247,7 @@ def _run_recording(task: dict, options: PrepareOptions, out) -> dict:
 def sequence_simulator(task: dict):
     """The SequenceSimulator of one planned sequence (``SimulationPlan.sequences()`` entry or the
     ``provenance["simulation"]`` record of a simulated dataset)."""
-    from .scene import make_scene
+    from .scenes import make_scene
     from .simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
     radar_params = {"array_orientation": task.get("array_orientation", LEGACY_ARRAY_ORIENTATION)}
@@ -314,8 +314,9 @@ def _run_simulation(task: dict, options: PrepareOptions, out) -> dict:
 
 def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
     """Simulate one sequence into a ColoRadar recording (bag or export folder), all sensors in time order."""
-    from .coloradar import BagWriter, ExportWriter
-    from .scene import make_scene
+    from ..radar.coloradar_heatmap import HeatmapConfig, cube_to_heatmap
+    from .coloradar import BagWriter, ExportWriter, HeatmapWriter
+    from .scenes import make_scene
     from .simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
 
     sim = SequenceSimulator(
@@ -326,8 +327,11 @@ def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
         params=SequenceParams(**task["sequence_params"]),
     )
     fmt, path = task["format"], Path(task["path"])
+    heatmaps = None
     if fmt == "export":
         writer = ExportWriter(path)
+        if task.get("heatmaps"):
+            heatmaps = HeatmapWriter(path, HeatmapConfig.packaged())
     else:
         writer = BagWriter(path, 1 if fmt == "rosbag1" else 2, task.get("storage", "mcap"), rig=sim.rig)
     waveform = sim.radar.config.waveform
@@ -338,7 +342,12 @@ def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
     try:
         for stamp, kind, i in sorted(events):
             if kind == 0:
-                writer.write_radar(stamp, sim.radar_frame(i).samples, waveform)
+                samples = sim.radar_frame(i).samples
+                writer.write_radar(stamp, samples, waveform)
+                if heatmaps is not None:
+                    # As ARPG's processing computes them from the cube, whatever the rig's mounting.
+                    cube = samples_to_cube(samples, waveform)
+                    heatmaps.write(stamp, cube_to_heatmap(cube, sim.radar.config, heatmaps.config, azimuth_sign=1))
                 out(("progress", 1))
             elif kind == 1:
                 writer.write_lidar(stamp, sim.lidar_scan(i).points)
@@ -346,6 +355,8 @@ def _run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
                 writer.write_pose(stamp, positions[i], quaternions[i])
     finally:
         writer.close()
+        if heatmaps is not None:
+            heatmaps.close()
     return {"frames": len(sim.radar_times_s), "warnings": [], "pairing": {}, "waveform": asdict(waveform)}
 
 
@@ -746,15 +757,19 @@ def simulate_recordings(
     options: PrepareOptions | None = None,
     storage: str = "mcap",
     log=print,
+    heatmaps: bool = False,
 ) -> dict:
     """Simulate the plan's sequences as ColoRadar recordings under ``out``: ``<name>.bag`` (rosbag1),
     ``<name>/`` ROS 2 bags (rosbag2) or export run folders (export), with ``calib/`` and the
-    manifest ``simulation.json`` (sequences, seeds, split) that ``prepare`` uses.
+    manifest ``simulation.json`` (sequences, seeds, split) that ``prepare`` uses. ``heatmaps``
+    (export only) adds ColoRadar's own heatmaps of every radar frame (``single_chip/heatmaps/``).
     """
     from .coloradar import write_calibration
 
     if fmt not in ("rosbag1", "rosbag2", "export"):
         raise PrepareError(f"recording format must be rosbag1, rosbag2 or export, got {fmt!r}")
+    if heatmaps and fmt != "export":
+        raise PrepareError(f"heatmaps are written into export run folders only, not {fmt}")
     options = options or PrepareOptions()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -763,7 +778,7 @@ def simulate_recordings(
     tasks = []
     for i, spec in enumerate(specs):
         path = out / (spec["name"] + (".bag" if fmt == "rosbag1" else ""))
-        tasks.append({"id": i, "format": fmt, "storage": storage, "path": str(path), **spec})
+        tasks.append({"id": i, "format": fmt, "storage": storage, "path": str(path), "heatmaps": heatmaps, **spec})
     manifest = {
         "format": fmt,
         "storage": storage if fmt == "rosbag2" else None,
@@ -788,7 +803,7 @@ def simulate_recordings(
 
 def save_preview(root: str | Path, path: str | Path | None = None, samples: int = 6, seed: int = 0) -> Path:
     """PNG of random samples: RAH | BEV target | LiDAR points (bird's-eye), one row each."""
-    from ..eval.figures import _pyplot, bev_panel, polar_panel
+    from ..plotting import bev_panel, polar_panel, pyplot, save_png
     from .dataset import DatasetSplit
 
     root = Path(root)
@@ -804,7 +819,7 @@ def save_preview(root: str | Path, path: str | Path | None = None, samples: int 
             rows += [(split_name, split, int(i)) for i in sorted(picks)]
     if not rows:
         raise PrepareError(f"{root}: no frames to preview")
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(rows), 3, figsize=(14, 4.2 * len(rows)), squeeze=False)
     for ax_row, (split_name, split, index) in zip(axes, rows):
         grid = split.meta.grid
@@ -816,7 +831,4 @@ def save_preview(root: str | Path, path: str | Path | None = None, samples: int 
         )
         bev_panel(ax_row[2], grid, "LiDAR points (radar frame)", clouds=[(split.lidar(index), "LiDAR", "tab:red", 1)])
     fig.tight_layout()
-    path = Path(path) if path else root / "preview.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save_png(fig, Path(path) if path else root / "preview.png", dpi=80)

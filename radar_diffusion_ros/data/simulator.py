@@ -43,7 +43,7 @@ from ..radar.config import SPEED_OF_LIGHT_MPS, RadarConfig
 from ..radar.orientation import DEFAULT_ARRAY_ORIENTATION, ArrayOrientation
 from ..radar.rah import range_window
 from .raycast import FLOOR, SEGMENT, cast, visible
-from .scene import MATERIALS, Scene, Trajectory, material_array
+from .scenes import MATERIALS, Scene, Trajectory, material_array
 
 C = SPEED_OF_LIGHT_MPS
 

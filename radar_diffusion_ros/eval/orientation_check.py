@@ -192,23 +192,49 @@ def _share(winner: list[float], loser: list[float], lower: bool = False) -> floa
     return wins / len(pairs)
 
 
-def heatmap_match(ours: dict[str, list[np.ndarray]], recorded: list[np.ndarray]) -> dict:
-    """Which mounting's heatmaps reproduce the recording's own (intensity correlation, mean over frames)."""
-    result = {}
-    for name, heatmaps in ours.items():
-        values = [rah_bev_correlation(a, b) for a, b in zip(heatmaps, recorded)]
-        values = [v for v in values if math.isfinite(v)]
-        result[name] = float(np.mean(values)) if values else math.nan
-    finite = {k: v for k, v in result.items() if math.isfinite(v)}
-    best = max(finite, key=finite.get) if finite else None
-    return {"frames": len(recorded), "mean_correlation": result, "best": best}
+class HeatmapComparison:
+    """Which mounting's processing reproduces a recording's own ColoRadar heatmaps.
+
+    ARPG's tools compute those heatmaps from the same ADC frames with their fixed convention, so this
+    checks our reading of it (it is ``coloradar`` for ColoRadar's data), not the rig's mounting.
+    """
+
+    def __init__(self, config: RadarConfig, heatmap_config):
+        self.config = config
+        self.heatmap_config = heatmap_config
+        configured = config.orientation
+        self.orientations = (configured, configured.mirrored)
+        self.correlations: dict[str, list[float]] = {o.name: [] for o in self.orientations}
+
+    def add_frame(self, cube: np.ndarray, recorded: np.ndarray) -> None:
+        from ..radar.coloradar_heatmap import cube_to_heatmap
+
+        for o in self.orientations:
+            ours = cube_to_heatmap(
+                cube,
+                self.config,
+                self.heatmap_config,
+                azimuth_sign=int(o.steering_sign),
+                elevation_sign=int(o.elevation_steering_sign),
+            )
+            self.correlations[o.name].append(rah_bev_correlation(ours[..., 0], recorded[..., 0]))
+
+    def summary(self) -> dict:
+        means = {}
+        for name, values in self.correlations.items():
+            finite = [v for v in values if math.isfinite(v)]
+            means[name] = float(np.mean(finite)) if finite else math.nan
+        finite = {k: v for k, v in means.items() if math.isfinite(v)}
+        best = max(finite, key=finite.get) if finite else None
+        frames = len(next(iter(self.correlations.values())))
+        return {"frames": frames, "mean_correlation": means, "best": best}
 
 
 def save_orientation_figure(path, grid: PolarGrid, views: FrameViews, verdict: OrientationVerdict, title: str = ""):
     """One frame both ways: RAH with OS-CFAR and LiDAR points, bird's-eye, one column per mounting."""
-    from .figures import _pyplot, bev_panel
+    from ..plotting import bev_panel, pyplot, save_png
 
-    plt = _pyplot()
+    plt = pyplot()
     names = list(views.rah)
     fig, axes = plt.subplots(1, len(names) + 1, figsize=(5.2 * (len(names) + 1), 3.9))
     lidar = views.lidar_points if len(views.lidar_points) else grid.image_to_points(views.bev, 0.5)
@@ -228,16 +254,14 @@ def save_orientation_figure(path, grid: PolarGrid, views: FrameViews, verdict: O
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=100)
 
 
 __all__ = [
     "OrientationCheckError",
     "OrientationChecker",
     "OrientationVerdict",
-    "heatmap_match",
+    "HeatmapComparison",
     "rah_bev_correlation",
     "save_orientation_figure",
 ]

@@ -82,6 +82,11 @@ class ArrayOrientation:
         return -self.azimuth_axis_y
 
     @property
+    def elevation_steering_sign(self) -> float:
+        """The same as :attr:`steering_sign` for elevation: ``-elevation_axis_z``."""
+        return -self.elevation_axis_z
+
+    @property
     def mirrored(self) -> ArrayOrientation:
         """The other mounting (mirror image in azimuth)."""
         return ArrayOrientation("ti_upright" if self.name == "coloradar" else "coloradar")
