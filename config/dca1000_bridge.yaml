@@ -15,7 +15,13 @@ dca1000_bridge:
     data_port: 4098
     iq_order: auto              # auto (adcbufCfg SampleSwap) | i_first | q_first
     frame_id: radar
-    topic: /dca_node/data_cube
     publish_incomplete: false
-    qos_reliability: reliable
-    qos_depth: 2
+    hardware_id: ""             # diagnostics hardware_id; empty: frame_id
+    diagnostics_period_s: 1.0
+    # Publishes the relative topic dca_node/data_cube (root namespace: ColoRadar's /dca_node/data_cube);
+    # move it with a namespace or -r dca_node/data_cube:=<topic>. QoS: the standard overrides.
+    qos_overrides:
+      /dca_node/data_cube:
+        publisher:
+          reliability: reliable
+          depth: 2

@@ -5,22 +5,29 @@
 #   ros2 param set /radar_diffusion_node threshold 0.4
 /**:
   ros__parameters:
-    # Topics
-    input_topic: /dca_node/data_cube          # dca1000_device/RadarCubeMsg (ColoRadar, ARPG driver, dca1000_bridge)
-    output_topic: /radar/dense_points         # sensor_msgs/PointCloud2 x, y, z, intensity (= model confidence)
-    cfar_topic: /radar/cfar_points
-    rah_image_topic: /radar/rah_image
-    bev_image_topic: /radar/bev_image
+    # Topics are relative names: input dca_node/data_cube (in the root namespace ColoRadar's
+    # /dca_node/data_cube), outputs dense_points, cfar_points, rah_image, bev_image. Move them with a
+    # namespace (-r __ns:=/drone1, launch namespace:=drone1) or remap them (-r dense_points:=/cloud;
+    # launch input_topic:=/dca_node/data_cube). The old input_topic/output_topic/... parameters are gone.
     frame_id: ""                              # empty: the input frame's frame id
 
-    # Input QoS. A 786 KB RadarCubeMsg sent best-effort is lost entirely with the default Fast DDS
-    # settings (it does not fit the shared-memory segment and falls back to fragmented UDP), so the
-    # default is reliable keep-last 2, which delivers every frame from reliable publishers
-    # (dca1000_bridge, bag_replay, rosbag2) and, with DDS's compatibility rules, cannot match a
-    # best-effort publisher: see README "QoS" before changing it.
-    qos_reliability: reliable
-    qos_depth: 2
-    qos_durability: volatile
+    # QoS: the standard rclpy overrides, keyed by the resolved topic name. Input default reliable
+    # keep-last 2: a 786 KB RadarCubeMsg sent best-effort is lost entirely with the default Fast DDS
+    # settings (it does not fit the shared-memory segment and falls back to fragmented UDP), and a
+    # reliable subscription delivers every frame of reliable publishers (dca1000_bridge, bag_replay,
+    # rosbag2) but, by DDS's request-offered rule, cannot match a best-effort publisher: see README
+    # "QoS" (REP-2003) before changing it. In a namespace the key is /<namespace>/dca_node/data_cube.
+    qos_overrides:
+      /dca_node/data_cube:
+        subscription:
+          reliability: reliable               # reliable | best_effort
+          depth: 2
+          history: keep_last
+          durability: volatile                # volatile | transient_local
+      /dense_points:
+        publisher:
+          reliability: reliable
+          depth: 5
 
     # Model (empty: the packaged default consistency model)
     model_path: ""
@@ -45,6 +52,7 @@
     publish_cfar: false
     publish_images: false
 
-    # Diagnostics
-    diagnostics_rate_hz: 1.0
+    # Diagnostics (on the steady clock, so STALE is reported when a replayed /clock stops)
+    hardware_id: ""                           # empty: the radar's frame id
+    diagnostics_period_s: 1.0
     stale_timeout_s: 3.0

@@ -32,18 +32,13 @@ def bags(tmp_path_factory):
 
 
 def radar_stamps(bag) -> list[float]:
-    from radar_diffusion_ros.ros.bag_replay import open_reader
+    from radar_diffusion_ros.data.bag_reader import BagSource
 
-    reader = open_reader(bag)
-    try:
-        connections = [c for c in reader.connections if c.topic == "/dca_node/data_cube"]
-        stamps = []
-        for connection, _, raw in reader.messages(connections=connections):
-            msg = reader.deserialize(raw, connection.msgtype)
-            stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-        return stamps
-    finally:
-        reader.close()
+    with BagSource(bag) as reader:
+        return [
+            msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            for _, _, _, msg in reader.messages(["/dca_node/data_cube"])
+        ]
 
 
 def replay(bag, *extra, timeout=120):
@@ -55,6 +50,8 @@ def replay(bag, *extra, timeout=120):
         "--rate",
         "0.5",
         "--wait-for-subscribers",
+        "1",
+        "--wait-timeout",
         "30",
         "--quiet",
         *extra,
@@ -100,6 +97,9 @@ def test_replay_publishes_clock_tf_lidar_and_remaps(bags):
     node.create_subscription(Clock, "/clock", got["clock"].append, 50)
     node.create_subscription(TFMessage, "/tf", got["tf"].append, 50)
     node.create_subscription(PointCloud2, "/remapped/points", got["lidar"].append, 50)
+    from dca1000_device.msg import RadarCubeMsg
+
+    node.create_subscription(RadarCubeMsg, "/probe/data_cube", lambda m: None, 2)  # what the replay waits for
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     process = subprocess.Popen(
@@ -111,8 +111,12 @@ def test_replay_publishes_clock_tf_lidar_and_remaps(bags):
             "--rate",
             "2",
             "--quiet",
+            "--wait-for-subscribers",
+            "1",
             "--remap",
             "/os1_cloud_node/points:=/remapped/points",
+            "--remap",
+            "/dca_node/data_cube:=/probe/data_cube",
         ],
         env=local_ros_environment(),
         stderr=subprocess.PIPE,
@@ -149,7 +153,7 @@ def test_replay_start_and_duration_select_a_window(bags):
     node = rclpy.create_node("replay_window_probe", context=context)
     got = []
     node.create_subscription(
-        RadarCubeMsg, "/dca_node/data_cube", got.append, QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+        RadarCubeMsg, "/window/data_cube", got.append, QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
     )
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -165,9 +169,11 @@ def test_replay_start_and_duration_select_a_window(bags):
             "--duration",
             "0.3",
             "--wait-for-subscribers",
-            "20",
+            "1",
             "--topics",
             "/dca_node/data_cube",
+            "--remap",
+            "/dca_node/data_cube:=/window/data_cube",
         ],
         env=local_ros_environment(),
     )
@@ -183,11 +189,10 @@ def test_replay_start_and_duration_select_a_window(bags):
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
-    from radar_diffusion_ros.ros.bag_replay import open_reader
+    from radar_diffusion_ros.data.bag_reader import BagSource
 
-    reader = open_reader(bags["rosbag2"])
-    start = reader.start_time * 1e-9
-    reader.close()
+    with BagSource(bags["rosbag2"]) as reader:
+        start = reader.start_ns * 1e-9
     window = [s for s in stamps if start + 0.25 - 0.02 <= s <= start + 0.55 + 0.02]
     assert 1 <= len(got) <= len(window) + 1, (len(got), window)
 
@@ -253,19 +258,18 @@ def test_rosbags_to_rclpy_conversion(bags):
     from sensor_msgs.msg import PointCloud2
     from tf2_msgs.msg import TFMessage
 
-    from radar_diffusion_ros.ros.bag_replay import open_reader
+    from radar_diffusion_ros.data.bag_reader import BagSource
     from radar_diffusion_ros.ros.conversions import rclpy_class, to_rclpy
 
     assert rclpy_class("dca1000_device/msg/RadarCubeMsg") is RadarCubeMsg and rclpy_class("nope/msg/X") is None
-    reader = open_reader(bags["rosbag1"])
+    reader = BagSource(bags["rosbag1"])
     try:
         seen = set()
-        for connection, _, raw in reader.messages():
-            if connection.topic in seen:
+        for topic, msgtype, _, source in reader.messages(reader.topics):
+            if topic in seen:
                 continue
-            seen.add(connection.topic)
-            source = reader.deserialize(raw, connection.msgtype)
-            converted = to_rclpy(source, rclpy_class(connection.msgtype))
+            seen.add(topic)
+            converted = to_rclpy(source, rclpy_class(msgtype))
             if isinstance(converted, RadarCubeMsg):
                 np.testing.assert_array_equal(np.frombuffer(converted.samples, np.int16), source.samples)
                 assert converted.header.stamp.sec == source.header.stamp.sec and converted.num_tx == 3

@@ -110,7 +110,7 @@ def test_node_publishes_radar_cube_messages_with_waveform_fields_and_diagnostics
 
         status = diagnostics[-1].status[0]
         assert status.name == "dca1000_bridge: capture"
-        assert status.hardware_id == "DCA1000EVM 127.0.0.1"
+        assert status.hardware_id == "single_chip"  # the radar: its frame id unless hardware_id is set
         keys = {kv.key: kv.value for kv in status.values}
         for key in (
             "Actual frequency (Hz)",
@@ -130,7 +130,7 @@ def test_node_publishes_radar_cube_messages_with_waveform_fields_and_diagnostics
         assert node.bridge.publish_incomplete is True
         result = node.set_parameters([Parameter("frame_id", value=" ")])[0]
         assert not result.successful and "frame_id" in result.reason
-        assert not node.set_parameters([Parameter("topic", value="/other")])[0].successful
+        assert not node.set_parameters([Parameter("iq_order", value="q_first")])[0].successful  # read-only
     finally:
         if node is not None:
             node.destroy_node()
@@ -182,9 +182,11 @@ def test_shipped_hardware_parameters_are_declared_and_valid():
 
     path = resources.PACKAGE_DIR.parent / "config" / "dca1000_bridge.yaml"
     values = yaml.safe_load(path.read_text())["dca1000_bridge"]["ros__parameters"]
+    qos = values.pop("qos_overrides")
+    assert qos == {"/dca_node/data_cube": {"publisher": {"reliability": "reliable", "depth": 2}}}
     for name, value in values.items():
         assert name in PARAMETERS, name
-        assert type(value) is type(PARAMETERS[name][0]), name
+        assert type(value) is type(PARAMETERS[name].default), name
         assert validate_parameter(name, value) is None, name
     assert values["allow_remote"] is True
 
@@ -194,10 +196,10 @@ def test_shipped_hardware_parameters_are_declared_and_valid():
     [
         ("host_ip", "127.0.0", "not an IPv4 address"),
         ("radar_cfg", "/no/such.cfg", "no such file"),
-        ("qos_reliability", "sometimes", "reliable, best_effort"),
-        ("qos_depth", 0, "outside 1..100"),
+        ("iq_order", "iq", "auto, i_first, q_first"),
+        ("radar_baud", 0, "outside 1200..3000000"),
         ("data_port", 70000, "outside 1..65535"),
-        ("topic", "", "must not be empty"),
+        ("frame_id", "", "must not be empty"),
     ],
 )
 def test_parameter_validation_gives_the_reason(name, value, reason):

@@ -71,7 +71,7 @@ def test_cloud_layout_is_create_clouds(running, sequence):
     node, client = running
     _, frames = sequence
     received = []
-    sub = client.node.create_subscription(PointCloud2, "/radar/dense_points", received.append, 10)
+    sub = client.node.create_subscription(PointCloud2, "/dense_points", received.append, 10)
     try:
         stream_and_collect(client, frames[:2], rate_hz=4.0)
         assert wait_until(lambda: len(received) >= 2, 10)
@@ -173,7 +173,7 @@ def test_diagnostics_carry_rates_counts_latencies_and_model(running, sequence):
     time.sleep(1.2)
     values = diagnostics(client)
     assert values["name"] == "radar_diffusion_node: Radar diffusion pipeline"
-    assert values["hardware_id"] == "/dca_node/data_cube"
+    assert values["hardware_id"] == "radar"  # the radar's frame id
     for key in (
         "Input rate (Hz)",
         "Output rate (Hz)",

@@ -16,6 +16,8 @@ from radar_diffusion_ros.ros.streaming import NodeProcess, StreamClient, local_r
 
 pytestmark = pytest.mark.ros
 PROFILE = Path(__file__).resolve().parents[1] / "config" / "fastdds_large_frames.xml"
+# The standard QoS override parameter (rclpy QoSOverridingOptions) of the node's input.
+INPUT_RELIABILITY = "qos_overrides./dca_node/data_cube.subscription.reliability"
 
 PUBLISHER = textwrap.dedent(
     """
@@ -60,7 +62,7 @@ def run_case(frames_file, tmp_path, reliability: str, profile: bool, count: int 
     saved = {k: os.environ.get(k) for k in env_extra}
     os.environ.update(env_extra)
     try:
-        node = NodeProcess({"qos_reliability": reliability}, log_path=tmp_path / f"node_{reliability}_{profile}.log")
+        node = NodeProcess({INPUT_RELIABILITY: reliability}, log_path=tmp_path / f"node_{reliability}_{profile}.log")
     finally:
         for key, value in saved.items():
             if value is None:

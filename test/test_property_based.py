@@ -264,6 +264,8 @@ def test_bag_readers_raise_only_recording_errors(tmp_path_factory, content, suff
         assert str(exc)
     try:
         reader = open_reader(path)
+        for _ in reader.messages(reader.topics):
+            pass
         reader.close()
     except BagReplayError as exc:
         assert str(path) in str(exc)

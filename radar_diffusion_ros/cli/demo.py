@@ -2,7 +2,7 @@
 
 Simulated ColoRadar frames (a hallway sequence) are published at 10 Hz on /dca_node/data_cube;
 radar_diffusion_node (a subprocess, the installed parameter file, the shipped default model)
-turns them into /radar/dense_points. Prints a summary (clouds received, points per cloud,
+turns them into /dense_points. Prints a summary (clouds received, points per cloud,
 latency p50 / p95, the node's diagnostics) and writes a PNG of the last frame: RAH, predicted BEV,
 dense points against the simulated LiDAR. ``--frontend-only`` runs just the RAH and OS-CFAR on one
 frame, without ROS.

@@ -1,6 +1,7 @@
 """``radar-diffusion process <bag> --out <bag>``: the pipeline on every radar frame of a bag, no ROS.
 
-Reads ColoRadar ROS 1 bags or ROS 2 bags (rosbags), runs decode -> RAH -> consistency model ->
+Reads ColoRadar ROS 1 bags or ROS 2 bags (rosbags; a truncated bag is salvaged as ``prepare``
+does: one warning, the readable part processed), runs decode -> RAH -> consistency model ->
 points on each ``dca1000_device/RadarCubeMsg`` and writes ``/radar/dense_points`` (and with
 ``--cfar`` ``/radar/cfar_points``) as sensor_msgs/PointCloud2 to a ROS 2 bag (mcap by default),
 stamped like the input frames. ``--copy-topics`` copies other topics (LiDAR, TF, ...) through.
@@ -71,20 +72,19 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .. import resources
+    from ..data.bag_reader import BagError, BagSource
     from ..data.rosmsgs import ros2_typestore
     from ..model.runner import ConsistencyRunner, ModelError
     from ..pipeline import PipelineSettings, PipelineSettingsError, RadarPipeline
     from ..radar.adc import RadarFrameError, check_message_dimensions
     from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
-    from ..ros.bag_replay import BagReplayError, open_reader
 
     try:
-        reader = open_reader(args.bag)
-    except BagReplayError as exc:
+        reader = BagSource(args.bag)
+    except BagError as exc:
         raise CliError(str(exc)) from None
-    radar_connections = [c for c in reader.connections if c.topic == args.radar_topic]
-    if not radar_connections:
-        topics = sorted({c.topic for c in reader.connections})
+    if args.radar_topic not in reader.topics:
+        topics = sorted(reader.topics)
         reader.close()
         raise CliError(f"{args.bag}: no {args.radar_topic} topic (the bag has {topics})")
     if args.out.exists():
@@ -114,30 +114,27 @@ def run(args: argparse.Namespace) -> int:
             if args.cfar
             else None
         )
-        copies = {}
-        for connection in reader.connections:
-            if connection.topic in args.copy_topics and connection.topic not in copies:
-                copies[connection.topic] = writer.add_connection(connection.topic, connection.msgtype, typestore=store)
-        selected = radar_connections + [c for c in reader.connections if c.topic in copies]
-        total = sum(c.msgcount for c in radar_connections)
-        bar = tqdm(total=total, desc="process", unit="frame", disable=args.quiet)
-        for connection, timestamp, raw in reader.messages(connections=selected):
-            if connection.topic in copies:
+        copies = {
+            topic: writer.add_connection(topic, msgtype, typestore=store)
+            for topic, msgtype in reader.topics.items()
+            if topic in args.copy_topics
+        }
+        uncopyable: set[str] = set()
+        bar = tqdm(total=reader.count(args.radar_topic), desc="process", unit="frame", disable=args.quiet)
+        for topic, msgtype, timestamp, msg in reader.messages([args.radar_topic, *copies]):
+            if topic in copies:
                 try:
-                    message = reader.deserialize(raw, connection.msgtype)
-                    writer.write(copies[connection.topic], timestamp, store.serialize_cdr(message, connection.msgtype))
-                except Exception as exc:
-                    print(
-                        f"warning: skipping an undecodable {connection.msgtype} on {connection.topic}: {exc}",
-                        file=sys.stderr,
-                    )
+                    writer.write(copies[topic], timestamp, store.serialize_cdr(msg, msgtype))
+                except Exception as exc:  # noqa: BLE001 - e.g. a ROS 1 layout read from a salvaged bag
+                    if topic not in uncopyable:
+                        uncopyable.add(topic)
+                        print(f"warning: {topic} ({msgtype}) cannot be copied: {exc}", file=sys.stderr)
                 continue
             bar.update(1)
             try:
-                msg = reader.deserialize(raw, connection.msgtype)
                 if pipeline is None:
                     check_message_dimensions(msg)
-                    waveform = Waveform.from_message(msg, source=f"{args.bag}:{args.radar_topic}")
+                    waveform = Waveform.from_message(msg, source=f"{args.bag}:{topic}")
                     antenna = (
                         AntennaLayout.from_coloradar_file(args.antenna)
                         if args.antenna

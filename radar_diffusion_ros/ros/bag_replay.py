@@ -2,11 +2,15 @@
 
     bag_replay <bag> [--rate 1.0] [--start 0] [--duration 30] [--loop] [--remap /a:=/b]
                [--topics /dca_node/data_cube /os1_cloud_node/points ...] [--no-clock]
+               [--wait-for-subscribers N [--wait-timeout S]] [--delay S]
 
 Messages go out at the recorded rate times ``--rate`` on their recorded topics (or remapped
 ones), with reliable QoS (keep-last ``--qos-depth``) so that 786 KB radar frames arrive; /clock
-carries the bag time for ``use_sim_time`` nodes. Types with no rclpy class here are skipped with
-a warning; undecodable messages are counted and skipped.
+carries the bag time for ``use_sim_time`` nodes. ``--wait-for-subscribers N`` holds playback
+until the radar topic has N subscribers (so a node started just before the replay gets every
+frame), ``--delay S`` waits S more seconds. A truncated bag is salvaged as ``prepare`` does (one
+warning, the readable part played). Types with no rclpy class here are skipped with a warning;
+undecodable messages are counted and skipped.
 """
 
 from __future__ import annotations
@@ -18,29 +22,38 @@ import time
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ..data.bag_reader import BagError, BagSource
 from .conversions import ConversionError, rclpy_class, to_rclpy
-from .dds import apply_large_frame_profile
+from .parameters import StartupError, run_node
 
+NODE_NAME = "bag_replay"
+RADAR_TOPIC = "/dca_node/data_cube"
 DEFAULT_TOPICS = (
-    "/dca_node/data_cube",
+    RADAR_TOPIC,
     "/os1_cloud_node/points",
     "/lidar_ground_truth",
     "/tf",
     "/tf_static",
     "/gx5/imu/data",
 )
+# After the radar topic's subscribers are seen, let the reliable endpoints finish matching on their side.
+MATCH_SETTLE_S = 0.5
 
 
-class BagReplayError(RuntimeError):
+class BagReplayError(StartupError):
     pass
 
 
-def parse_args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="bag_replay", description=__doc__.split("\n\n")[0])
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line through run_node, not argparse's usage block
+        raise BagReplayError(f"{message} (see bag_replay --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog=NODE_NAME, description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag directory (sqlite3 or mcap)")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
     parser.add_argument("--start", type=float, default=0.0, help="start offset into the bag (s)")
@@ -55,17 +68,34 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--qos-depth", type=int, default=10, help="keep-last depth of the publishers (default 10)")
     parser.add_argument(
         "--wait-for-subscribers",
-        type=float,
-        default=0.0,
-        metavar="S",
-        help="wait up to S seconds for a subscriber of the radar topic before playing",
+        type=int,
+        default=0,
+        metavar="N",
+        help=f"before playing, wait until the radar topic ({RADAR_TOPIC} or its remap) has N subscribers",
     )
+    parser.add_argument(
+        "--wait-timeout",
+        type=float,
+        default=math.inf,
+        metavar="S",
+        help="give up waiting for subscribers after S seconds and play anyway (default: wait)",
+    )
+    parser.add_argument("--delay", type=float, default=0.0, metavar="S", help="wait S seconds before playing")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
+    return parser
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if not args.rate > 0:
         parser.error("--rate must be positive")
     if args.start < 0 or not args.duration > 0:
         parser.error("--start must be >= 0 and --duration > 0")
+    if args.wait_for_subscribers < 0 or args.delay < 0 or not args.wait_timeout > 0:
+        parser.error("--wait-for-subscribers and --delay must be >= 0, --wait-timeout > 0")
+    if not 1 <= args.qos_depth <= 1000:
+        parser.error("--qos-depth must be in 1..1000")
     remaps = {}
     for item in args.remap:
         if ":=" not in item:
@@ -76,46 +106,35 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return args
 
 
-def open_reader(path: Path):
-    from rosbags.highlevel import AnyReader
-
-    from ..data.rosmsgs import ros2_typestore
-
-    if not path.exists():
-        raise BagReplayError(f"{path}: no such bag")
+def open_reader(path: Path) -> BagSource:
     try:
-        reader = AnyReader([path], default_typestore=ros2_typestore())
-        reader.open()
-    except Exception as exc:  # rosbags raises several reader error types
-        raise BagReplayError(f"{path}: cannot open bag ({type(exc).__name__}: {exc})") from None
-    return reader
+        return BagSource(path)
+    except BagError as exc:
+        raise BagReplayError(str(exc)) from None
 
 
 class BagReplayNode(Node):
-    def __init__(self, args: argparse.Namespace):
-        super().__init__("bag_replay")
+    def __init__(self, args: argparse.Namespace, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
         self.args = args
-        self.reader = open_reader(args.bag)
-        present = {c.topic for c in self.reader.connections}
+        self.source = open_reader(args.bag)
+        present = set(self.source.topics)
         wanted = set(args.topics) if args.topics else (present if args.all_topics else set(DEFAULT_TOPICS) & present)
         missing = sorted(set(args.topics or ()) - present)
         if missing:
             self.get_logger().warn(f"{args.bag}: topics not in the bag: {', '.join(missing)}")
-        self.connections = []
         self.publishers_by_topic = {}
         self.classes = {}
-        for connection in self.reader.connections:
-            if connection.topic not in wanted:
+        for recorded, msgtype in self.source.topics.items():
+            if recorded not in wanted:
                 continue
-            cls = rclpy_class(connection.msgtype)
+            cls = rclpy_class(msgtype)
             if cls is None:
-                self.get_logger().warn(f"skipping {connection.topic}: no rclpy type {connection.msgtype} here")
+                self.get_logger().warn(f"skipping {recorded}: no rclpy type {msgtype} here")
                 continue
-            topic = args.remaps.get(connection.topic, connection.topic)
+            topic = args.remaps.get(recorded, recorded)
             if topic not in self.publishers_by_topic:
-                durability = (
-                    DurabilityPolicy.TRANSIENT_LOCAL if connection.topic == "/tf_static" else DurabilityPolicy.VOLATILE
-                )
+                durability = DurabilityPolicy.TRANSIENT_LOCAL if recorded == "/tf_static" else DurabilityPolicy.VOLATILE
                 qos = QoSProfile(
                     history=HistoryPolicy.KEEP_LAST,
                     depth=args.qos_depth,
@@ -123,9 +142,9 @@ class BagReplayNode(Node):
                     durability=durability,
                 )
                 self.publishers_by_topic[topic] = self.create_publisher(cls, topic, qos)
-            self.classes[connection.id] = (cls, topic)
-            self.connections.append(connection)
-        if not self.connections:
+            self.classes[recorded] = (cls, topic)
+        if not self.classes:
+            self.source.close()
             raise BagReplayError(
                 f"{args.bag}: none of the topics {sorted(wanted) or sorted(DEFAULT_TOPICS)} can be played (bag has {sorted(present)})"
             )
@@ -135,20 +154,30 @@ class BagReplayNode(Node):
 
             self.clock_publisher = self.create_publisher(Clock, "/clock", 10)
         self.published = 0
-        self.failed = 0
-        self.radar_topic = args.remaps.get("/dca_node/data_cube", "/dca_node/data_cube")
+        self._unconvertible = 0
+        self.radar_topic = args.remaps.get(RADAR_TOPIC, RADAR_TOPIC)
+
+    @property
+    def failed(self) -> int:
+        return self.source.undecodable + self._unconvertible
 
     def wait_for_subscribers(self) -> None:
-        if self.args.wait_for_subscribers <= 0 or self.radar_topic not in self.publishers_by_topic:
+        wanted = self.args.wait_for_subscribers
+        publisher = self.publishers_by_topic.get(self.radar_topic)
+        if wanted <= 0 or publisher is None:
             return
-        publisher = self.publishers_by_topic[self.radar_topic]
-        deadline = time.monotonic() + self.args.wait_for_subscribers
-        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+        deadline = time.monotonic() + self.args.wait_timeout
+        while publisher.get_subscription_count() < wanted and time.monotonic() < deadline:
+            if not rclpy.ok(context=self.context):
+                return
             time.sleep(0.05)
-        if publisher.get_subscription_count() == 0:
+        count = publisher.get_subscription_count()
+        if count < wanted:
             self.get_logger().warn(
-                f"no subscriber on {self.radar_topic} after {self.args.wait_for_subscribers:g} s; playing anyway"
+                f"{count} of {wanted} subscribers on {self.radar_topic} after {self.args.wait_timeout:g} s; playing anyway"
             )
+        else:
+            time.sleep(MATCH_SETTLE_S)
 
     def publish_clock(self, bag_time_ns: int) -> None:
         if self.clock_publisher is None:
@@ -160,60 +189,68 @@ class BagReplayNode(Node):
             Clock(clock=Time(sec=bag_time_ns // 1_000_000_000, nanosec=bag_time_ns % 1_000_000_000))
         )
 
+    def _progress(self, done_s: float, final: bool = False) -> None:
+        total_s = min(self.source.duration_s() - self.args.start, self.args.duration)
+        if final:
+            total_s = done_s
+        share = f" ({100 * done_s / total_s:5.1f} %)" if math.isfinite(total_s) and total_s > 0 else ""
+        total = f" / {total_s:.1f}" if math.isfinite(total_s) else ""
+        print(
+            f"\rbag_replay: {done_s:7.1f}{total} s{share}, {self.published} messages"
+            + (f", {self.failed} skipped" if final else ""),
+            end="\n" if final else "",
+            file=sys.stderr,
+            flush=True,
+        )
+
     def play_once(self) -> None:
         args = self.args
-        start_ns = self.reader.start_time + int(args.start * 1e9)
-        stop_ns = self.reader.end_time if math.isinf(args.duration) else start_ns + int(args.duration * 1e9)
-        total_s = max((min(stop_ns, self.reader.end_time) - start_ns) * 1e-9, 1e-9)
-        wall_start = time.monotonic()
+        wall_start = first_ns = None
         last_progress = 0.0
-        messages = self.reader.messages(connections=self.connections, start=start_ns, stop=stop_ns + 1)
-        for connection, timestamp, raw in messages:
+        done_s = 0.0
+        for topic, msgtype, timestamp, message in self.source.messages(self.classes, args.start, args.duration):
             if not rclpy.ok(context=self.context):
                 return
-            due = wall_start + (timestamp - start_ns) * 1e-9 / args.rate
+            if wall_start is None:
+                wall_start, first_ns = time.monotonic(), timestamp
+            due = wall_start + (timestamp - first_ns) * 1e-9 / args.rate
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            cls, topic = self.classes[connection.id]
+            cls, target = self.classes[topic]
             try:
-                message = self.reader.deserialize(raw, connection.msgtype)
                 converted = to_rclpy(message, cls)
             except (ConversionError, Exception) as exc:  # a corrupt record must not stop the replay
-                self.failed += 1
+                self._unconvertible += 1
                 self.get_logger().warn(
-                    f"skipping an undecodable {connection.msgtype} on {connection.topic}: {exc}",
-                    throttle_duration_sec=5.0,
+                    f"skipping an unconvertible {msgtype} on {topic}: {exc}", throttle_duration_sec=5.0
                 )
                 continue
             self.publish_clock(timestamp)
-            self.publishers_by_topic[topic].publish(converted)
+            self.publishers_by_topic[target].publish(converted)
             self.published += 1
+            done_s = (timestamp - first_ns) * 1e-9
             now = time.monotonic()
             if not args.quiet and now - last_progress >= 1.0:
                 last_progress = now
-                done = (timestamp - start_ns) * 1e-9
-                print(
-                    f"\rbag_replay: {done:7.1f} / {total_s:.1f} s ({100 * done / total_s:5.1f} %), {self.published} messages",
-                    end="",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                self._progress(done_s)
         if not args.quiet:
-            print(
-                f"\rbag_replay: {total_s:7.1f} / {total_s:.1f} s (100.0 %), {self.published} messages, {self.failed} skipped",
-                file=sys.stderr,
-                flush=True,
-            )
+            self._progress(done_s, final=True)
 
     def run(self) -> None:
         self.wait_for_subscribers()
+        if self.args.delay > 0:
+            time.sleep(self.args.delay)
         while True:
             self.play_once()
             if not self.args.loop or not rclpy.ok(context=self.context):
                 break
         # Give reliable subscribers a moment to fetch the last samples before the node goes away.
         time.sleep(0.5)
+
+    def destroy_node(self) -> None:
+        self.source.close()
+        super().destroy_node()
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -237,31 +274,17 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     ros_args, own_args = split_ros_args(argv[1:])
-    try:
-        apply_large_frame_profile()
-    except FileNotFoundError as exc:
-        print(f"bag_replay: error: {exc}", file=sys.stderr)
-        return 1
-    rclpy.init(args=[argv[0], *ros_args])
-    try:
-        args = parse_args(own_args)
-        node = BagReplayNode(args)
-    except BagReplayError as exc:
-        print(f"bag_replay: error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    except SystemExit as exc:
-        rclpy.try_shutdown()
-        return int(exc.code or 0)
-    try:
+
+    def make_node() -> BagReplayNode:
+        return BagReplayNode(parse_args(own_args))
+
+    def play(node: BagReplayNode) -> None:
         node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.reader.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    if any(a in ("-h", "--help") for a in own_args):
+        build_parser().print_help()
+        return 0
+    return run_node(NODE_NAME, make_node, [argv[0], *ros_args], run=play)
 
 
 if __name__ == "__main__":

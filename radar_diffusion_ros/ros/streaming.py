@@ -2,7 +2,8 @@
 
 ``NodeProcess`` starts radar_diffusion_node as a subprocess on this host's ROS domain;
 ``StreamClient`` publishes RadarCubeMsg frames at a fixed rate (reliable, stamped with the
-current time) and collects what the node publishes: clouds, images and diagnostics.
+current time) and collects what the node publishes: clouds, images and diagnostics. Both use the
+node's relative topic names, so a client in the node's namespace talks to it.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from std_msgs.msg import Header
 from ..radar.config import Waveform
 from .dds import apply_large_frame_profile
 from .messages import cloud_to_points, radar_cube_msg, stamp_to_seconds
+from .parameters import NODE_INPUT_TOPIC, NODE_OUTPUT_TOPICS
 
 
 def params_file() -> Path:
@@ -49,7 +51,13 @@ def local_ros_environment(domain_id: int | None = None) -> dict[str, str]:
 class NodeProcess:
     """radar_diffusion_node in a subprocess (``python -m radar_diffusion_ros.ros.node``)."""
 
-    def __init__(self, parameters: dict | None = None, params: Path | None = None, log_path: Path | None = None):
+    def __init__(
+        self,
+        parameters: dict | None = None,
+        params: Path | None = None,
+        log_path: Path | None = None,
+        ros_args: list[str] = (),
+    ):
         args = [
             sys.executable,
             "-m",
@@ -57,6 +65,7 @@ class NodeProcess:
             "--ros-args",
             "--params-file",
             str(params or params_file()),
+            *ros_args,
         ]
         for name, value in (parameters or {}).items():
             if isinstance(value, bool):
@@ -113,16 +122,17 @@ class StreamClient:
     def __init__(
         self,
         context=None,
-        input_topic: str = "/dca_node/data_cube",
+        input_topic: str = NODE_INPUT_TOPIC,
         name: str = "radar_stream_client",
         keep_images: int = 3,
+        namespace: str = "",
     ):
         self.context = context or rclpy.Context()
         self._owns_context = context is None
         if self._owns_context:
             apply_large_frame_profile()  # effective when this is the process's first ROS context
             rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
+        self.node = rclpy.create_node(name, context=self.context, namespace=namespace)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2, reliability=ReliabilityPolicy.RELIABLE)
         from dca1000_device.msg import RadarCubeMsg
 
@@ -133,16 +143,16 @@ class StreamClient:
         self._lock = threading.Lock()
         self.keep_images = keep_images
         self.node.create_subscription(
-            PointCloud2, "/radar/dense_points", lambda m: self._cloud(m, self.collected.clouds), out_qos
+            PointCloud2, NODE_OUTPUT_TOPICS["cloud"], lambda m: self._cloud(m, self.collected.clouds), out_qos
         )
         self.node.create_subscription(
-            PointCloud2, "/radar/cfar_points", lambda m: self._cloud(m, self.collected.cfar_clouds), out_qos
+            PointCloud2, NODE_OUTPUT_TOPICS["cfar"], lambda m: self._cloud(m, self.collected.cfar_clouds), out_qos
         )
         self.node.create_subscription(
-            Image, "/radar/rah_image", lambda m: self._image(m, self.collected.rah_images), out_qos
+            Image, NODE_OUTPUT_TOPICS["rah"], lambda m: self._image(m, self.collected.rah_images), out_qos
         )
         self.node.create_subscription(
-            Image, "/radar/bev_image", lambda m: self._image(m, self.collected.bev_images), out_qos
+            Image, NODE_OUTPUT_TOPICS["bev"], lambda m: self._image(m, self.collected.bev_images), out_qos
         )
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
         self.executor = SingleThreadedExecutor(context=self.context)
