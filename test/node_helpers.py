@@ -29,14 +29,17 @@ def default_model() -> Path:
 class InProcessNode:
     """radar_diffusion_node in its own context and executor thread, in this process."""
 
-    def __init__(self, **parameters):
+    def __init__(self, namespace: str | None = None, ros_args: tuple[str, ...] = (), **parameters):
         from radar_diffusion_ros.ros.node import RadarDiffusionNode
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         overrides = [Parameter(name, value=value) for name, value in parameters.items()]
+        options = {"namespace": namespace} if namespace else {}
+        if ros_args:
+            options["cli_args"] = ["--ros-args", *ros_args]
         try:
-            self.node = RadarDiffusionNode(context=self.context, parameter_overrides=overrides)
+            self.node = RadarDiffusionNode(context=self.context, parameter_overrides=overrides, **options)
         except Exception:
             rclpy.shutdown(context=self.context)
             raise

@@ -283,3 +283,135 @@ def test_rosbags_to_rclpy_conversion(bags):
     finally:
         reader.close()
     assert {"/dca_node/data_cube", "/os1_cloud_node/points", "/tf"} <= seen
+
+
+@pytest.fixture(scope="module")
+def bag20(tmp_path_factory):
+    """A 20-frame ROS 1 bag and a copy cut at 60 % of its size (no index, last chunks lost)."""
+    root = tmp_path_factory.mktemp("bag20")
+    plan = SimulationPlan(kinds=("lab",), sequences_per_kind=1, frames_per_sequence=20, seed=9, test_fraction=0.0)
+    simulate_recordings(root / "rec", plan, "rosbag1", log=lambda *a, **k: None)
+    (bag,) = (root / "rec").glob("*.bag")
+    cut = root / "cut.bag"
+    data = bag.read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    return bag, cut
+
+
+def replay_into_fresh_node(bag, namespace: str, tmp_path, *extra) -> tuple[list, subprocess.CompletedProcess]:
+    """Start a node and, at the same moment, a replay that waits for it; returns the clouds and the replay."""
+    from radar_diffusion_ros.ros.streaming import NodeProcess
+
+    node = NodeProcess(ros_args=["-r", f"__ns:={namespace}"], log_path=tmp_path / "node.log")
+    client = StreamClient(name="fresh_node_client", namespace=namespace)
+    try:
+        result = replay(bag, "--remap", f"/dca_node/data_cube:={namespace}/dca_node/data_cube", *extra, timeout=180)
+        client.wait_for_clouds(1000, 3.0)  # the last frame's cloud
+        return list(client.collected.clouds), result
+    finally:
+        client.close()
+        node.stop()
+
+
+@pytest.mark.slow
+def test_replay_into_a_freshly_started_node_gives_one_cloud_per_frame(bag20, tmp_path):
+    default_model()
+    bag, _ = bag20
+    expected = radar_stamps(bag)
+    assert len(expected) == 20
+    clouds, result = replay_into_fresh_node(bag, "/fresh", tmp_path)
+    assert result.returncode == 0, result.stderr
+    np.testing.assert_allclose(sorted(c.stamp_s for c in clouds), expected, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_truncated_bag_is_salvaged_by_replay_and_process(bag20, tmp_path):
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.data.bag_reader import BagSource
+
+    default_model()
+    bag, cut = bag20
+    readable = radar_stamps(cut)
+    assert 1 <= len(readable) < 20
+    np.testing.assert_allclose(readable, radar_stamps(bag)[: len(readable)], atol=1e-6)
+    with BagSource(cut, warn=lambda message: None) as source:
+        assert source.salvaged and "cannot be read normally" in source.warnings[0]
+
+    clouds, result = replay_into_fresh_node(cut, "/salvaged", tmp_path)
+    assert result.returncode == 0, result.stderr
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warnings) == 2 and "cut.bag" in warnings[0], result.stderr  # salvaging, and where it stopped
+    np.testing.assert_allclose(sorted(c.stamp_s for c in clouds), readable, atol=1e-6)
+
+    out = tmp_path / "processed"
+    assert main(["process", str(cut), "--out", str(out), "--quiet"]) == 0
+    with BagSource(out) as processed:
+        dense = [m for _, _, _, m in processed.messages(["/dense_points"])]
+    assert [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in dense] == pytest.approx(readable, abs=1e-6)
+
+
+def test_diagnostics_turn_stale_when_a_replay_under_sim_time_ends(bags):
+    """The diagnostics timer runs on the steady clock: /clock stopping with the replay does not silence it."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    default_model()
+    node = InProcessNode(
+        namespace="/sim",
+        ros_args=("-r", "__node:=sim_time_node"),
+        use_sim_time=True,
+        stale_timeout_s=1.0,
+        diagnostics_period_s=0.25,
+    )
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    probe = rclpy.create_node("stale_probe", context=context)
+    levels: list[tuple[float, int]] = []
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            if status.name.startswith("sim_time_node:"):
+                levels.append((time.monotonic(), status.level[0] if isinstance(status.level, bytes) else status.level))
+
+    probe.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(probe)
+    try:
+        process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "radar_diffusion_ros.ros.bag_replay",
+                str(bags["rosbag2"]),
+                "--quiet",
+                "--rate",
+                "0.5",
+                "--wait-for-subscribers",
+                "1",
+                "--wait-timeout",
+                "30",
+                "--remap",
+                "/dca_node/data_cube:=/sim/dca_node/data_cube",
+            ],
+            env=local_ros_environment(),
+        )
+        deadline = time.monotonic() + 90
+        while process.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert process.returncode == 0
+        ended = time.monotonic()
+        assert node.node.monitor.processed >= 1
+        assert node.node.get_clock().ros_time_is_active
+        while time.monotonic() < ended + 6:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        executor.shutdown()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+        node.close()
+    during = [level for t, level in levels if t <= ended]
+    after = [level for t, level in levels if t > ended + 2.0]
+    assert during and min(during) < 3, levels  # OK / WARN while frames came
+    assert after and set(after) == {3}, levels  # STALE once /clock and the frames stopped

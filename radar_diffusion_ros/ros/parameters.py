@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import re
 import sys
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -263,7 +264,10 @@ def run_node(
     except RuntimeError as exc:  # rclpy's RCLError: bad --ros-args, unreadable --params-file
         return fail(exc)
     try:
-        node = make_node()
+        with warnings.catch_warnings():
+            # rclpy warns about a zero QoS depth before the overrides' check refuses it in one line.
+            warnings.filterwarnings("ignore", message="A zero depth with KEEP_LAST", category=UserWarning)
+            node = make_node()
     except (*STARTUP_ERRORS, *errors) as exc:
         return fail(exc)
     if log_profile and profile is not None:
