@@ -52,3 +52,41 @@ def test_evaluate_rejects_bad_arguments_with_a_message(dataset, tmp_path, capsys
     assert "--num-samples" in capsys.readouterr().err
     assert main(["evaluate", "--dataset", str(tmp_path / "missing"), "--out", str(tmp_path / "b"), "--quiet"]) == 2
     assert "missing" in capsys.readouterr().err
+
+
+def test_cfar_params_take_a_json_string_or_a_file(dataset, tmp_path):
+    model = export_tiny_model(tmp_path / "tiny.onnx")
+    given = {"rd_threshold_scale": 5.0, "az_threshold_scale": 4.0}
+    file = tmp_path / "cfar.json"
+    file.write_text(json.dumps(given))
+    args = ["evaluate", "--dataset", str(dataset), "--model", str(model), "--no-teacher", "--quiet"]
+    for value, source in ((json.dumps(given), "given as JSON"), (str(file), f"given ({file})")):
+        out = tmp_path / f"report_{len(source)}"
+        assert main([*args, "--num-samples", "1", "--cfar-params", value, "--out", str(out)]) == 0
+        cfar = json.loads((out / "summary.json").read_text())["cfar"]
+        assert cfar["tuning"] == source
+        assert {k: cfar["params"][k] for k in given} == given
+
+
+@pytest.mark.parametrize(
+    "value, reason",
+    [
+        ("/no/such/cfar.json", "No such file or directory"),
+        ('{"rd_threshold_scale": 5', "not JSON"),
+        ('{"bogus": 1}', "unexpected keyword argument 'bogus'"),
+        ('{"rd_guard_cells": -1}', "rd_guard_cells must be a non-negative integer"),
+        ("[1, 2]", "expected a JSON object"),
+    ],
+)
+def test_bad_cfar_params_fail_in_one_line(dataset, capsys, value, reason):
+    status = main(["evaluate", "--dataset", str(dataset), "--no-teacher", "--quiet", "--cfar-params", value])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1, err
+    assert err[0].startswith("radar-diffusion evaluate: error: --cfar-params") and reason in err[0], err
+
+
+def test_usage_errors_are_one_line(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["evaluate", "--dataset", "x", "--num-samples", "many"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and len(err) == 1 and "invalid int value: 'many'" in err[0], err

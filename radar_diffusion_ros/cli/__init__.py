@@ -82,8 +82,15 @@ class CliError(Exception):
     """A user-facing failure: printed as one line, exit status 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors in one line (argparse prints its usage block first), exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="radar-diffusion",
         description="Dense radar point clouds from a single-chip mmWave radar (radar_diffusion_ros).",
     )
@@ -118,6 +125,9 @@ def main(argv: list[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return 130
     except CliError as exc:
+        print(f"radar-diffusion {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file a command was pointed at: missing, unreadable, disk full
         print(f"radar-diffusion {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -33,13 +33,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="also evaluate the one-step model on the mean of K noise seeds (default 4; 1 = off)",
     )
     parser.add_argument("--no-cfar", action="store_true")
-    parser.add_argument("--cfar-params", type=Path, help="JSON of OSCFARParams to use instead of tuning")
+    parser.add_argument(
+        "--cfar-params",
+        metavar="JSON|FILE",
+        help="OSCFARParams to use instead of tuning: a JSON object ('{\"rd_threshold_scale\": 6}') or a JSON file",
+    )
     parser.add_argument("--tune-frames", type=int, default=300, help="training frames (with ADC) used to tune OS-CFAR")
     parser.add_argument("--max-frames-per-scene", type=int, help="evaluate at most this many frames per scene")
     parser.add_argument("--stride", type=int, default=1, help="use every N-th frame")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("out/evaluation"))
     parser.add_argument("--quiet", action="store_true")
+
+
+def cfar_params(text: str):
+    """``--cfar-params``: a JSON object, or the path of a file holding one -> (OSCFARParams, source)."""
+    from ..radar.cfar import OSCFARParams
+
+    if text.lstrip()[:1] in ("{", "["):
+        source, content = "given as JSON", text
+    else:
+        path = Path(text)
+        try:
+            content = path.read_text()
+        except OSError as exc:
+            raise CliError(f"--cfar-params: {path}: {exc.strerror or exc}") from None
+        source = f"given ({path})"
+    try:
+        values = json.loads(content)
+    except json.JSONDecodeError as exc:
+        raise CliError(f"--cfar-params ({source}): not JSON: {exc}") from None
+    if not isinstance(values, dict):
+        raise CliError(f"--cfar-params ({source}): expected a JSON object of OSCFARParams fields")
+    try:
+        return OSCFARParams(**values), source
+    except (TypeError, ValueError) as exc:
+        raise CliError(f"--cfar-params ({source}): {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,12 +86,13 @@ def run(args: argparse.Namespace) -> int:
         write_report,
     )
     from ..model.runner import ConsistencyRunner, EDMRunner, ModelError
-    from ..radar.cfar import OSCFARDetector, OSCFARParams
+    from ..radar.cfar import OSCFARDetector
     from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
     from ..radar.rah import RAHBuilder, RAHParams
 
     if args.num_samples < 1:
         raise CliError(f"--num-samples must be at least 1, got {args.num_samples}")
+    given_cfar = cfar_params(args.cfar_params) if args.cfar_params and not args.no_cfar else None
     dataset = args.dataset
     if args.bag:
         dataset = Path(tempfile.mkdtemp(prefix="radar_diffusion_eval_"))
@@ -103,9 +133,9 @@ def run(args: argparse.Namespace) -> int:
             builder = RAHBuilder(config, grid, RAHParams.from_dict(split.meta.rah_params))
         except (RadarConfigError, TypeError) as exc:
             raise CliError(f"{dataset}: cannot rebuild the radar front end ({exc})") from None
-        if args.cfar_params:
-            params = OSCFARParams(**json.loads(args.cfar_params.read_text()))
-            extra["cfar"] = {"params": params.to_dict(), "tuning": f"given ({args.cfar_params})"}
+        if given_cfar is not None:
+            params, source = given_cfar
+            extra["cfar"] = {"params": params.to_dict(), "tuning": source}
         else:
             try:
                 train = DatasetSplit(dataset, "train")
