@@ -1,25 +1,64 @@
-"""Launch radar_diffusion_node with the installed parameter file (full ROS 2 installs).
+"""radar_diffusion_node (and optionally dca1000_bridge and the radar's static transform) in a namespace.
 
 ros2 launch radar_diffusion_ros radar_diffusion.launch.py
-ros2 launch radar_diffusion_ros radar_diffusion.launch.py params_file:=/path/to/my.yaml with_bridge:=true
+ros2 launch radar_diffusion_ros radar_diffusion.launch.py namespace:=drone1 with_bridge:=true
+ros2 launch radar_diffusion_ros radar_diffusion.launch.py use_sim_time:=true input_topic:=/dca_node/data_cube
+ros2 launch radar_diffusion_ros radar_diffusion.launch.py radar_tf:=off params_file:=/path/to/my.yaml
+
+Arguments: ``namespace`` (pushed onto every node: topics become /<ns>/dense_points, ...),
+``use_sim_time`` (all nodes), ``params_file`` / ``bridge_params_file``, ``with_bridge``,
+``input_topic`` (remaps the node's relative ``dca_node/data_cube``, e.g. to the absolute ColoRadar
+``/dca_node/data_cube`` of a bag replayed outside the namespace), ``radar_tf`` (``coloradar``: the
+packaged ColoRadar base->radar extrinsics, ``off``, or a ``base_to_<sensor>.txt``), ``base_frame``,
+``radar_frame`` (also the bridge's ``frame_id``).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, GroupAction, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from launch_ros.actions import Node, PushRosNamespace
+from launch_ros.parameter_descriptions import ParameterValue
 
 from launch import LaunchDescription
 
+PACKAGE = "radar_diffusion_ros"
+NODE_INPUT_TOPIC = "dca_node/data_cube"  # radar_diffusion_ros.ros.parameters.NODE_INPUT_TOPIC (checked by a test)
+
+
+def _radar_transform(context):
+    from radar_diffusion_ros.ros.static_tf import static_transform_arguments
+
+    arguments = static_transform_arguments(
+        LaunchConfiguration("radar_tf").perform(context),
+        LaunchConfiguration("base_frame").perform(context),
+        LaunchConfiguration("radar_frame").perform(context),
+    )
+    if arguments is None:
+        return []
+    return [
+        Node(
+            package="tf2_ros",
+            executable="static_transform_publisher",
+            name="radar_static_transform",
+            arguments=arguments,
+            parameters=[{"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)}],
+            output="screen",
+        )
+    ]
+
 
 def generate_launch_description():
-    share = get_package_share_directory("radar_diffusion_ros")
-    params_file = LaunchConfiguration("params_file")
+    share = get_package_share_directory(PACKAGE)
+    use_sim_time = {"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)}
     return LaunchDescription(
         [
+            DeclareLaunchArgument("namespace", default_value="", description="namespace of all nodes"),
+            DeclareLaunchArgument(
+                "use_sim_time", default_value="false", description="use /clock (bag replay) for all nodes"
+            ),
             DeclareLaunchArgument(
                 "params_file",
                 default_value=os.path.join(share, "config", "radar_diffusion.yaml"),
@@ -31,20 +70,44 @@ def generate_launch_description():
                 default_value=os.path.join(share, "config", "dca1000_bridge.yaml"),
                 description="dca1000_bridge parameters",
             ),
-            Node(
-                package="radar_diffusion_ros",
-                executable="dca1000_bridge",
-                name="dca1000_bridge",
-                parameters=[LaunchConfiguration("bridge_params_file")],
-                output="screen",
-                condition=IfCondition(LaunchConfiguration("with_bridge")),
+            DeclareLaunchArgument(
+                "input_topic",
+                default_value=NODE_INPUT_TOPIC,
+                description="RadarCubeMsg input of the node (relative: inside the namespace)",
             ),
-            Node(
-                package="radar_diffusion_ros",
-                executable="radar_diffusion_node",
-                name="radar_diffusion_node",
-                parameters=[params_file],
-                output="screen",
+            DeclareLaunchArgument(
+                "radar_tf",
+                default_value="coloradar",
+                description="static base_frame -> radar_frame transform: coloradar | off | <base_to_sensor.txt>",
+            ),
+            DeclareLaunchArgument("base_frame", default_value="base_link", description="parent frame of the radar"),
+            DeclareLaunchArgument(
+                "radar_frame", default_value="radar", description="the radar's frame (the bridge's frame_id)"
+            ),
+            GroupAction(
+                [
+                    PushRosNamespace(LaunchConfiguration("namespace")),
+                    Node(
+                        package=PACKAGE,
+                        executable="dca1000_bridge",
+                        name="dca1000_bridge",
+                        parameters=[
+                            LaunchConfiguration("bridge_params_file"),
+                            {**use_sim_time, "frame_id": LaunchConfiguration("radar_frame")},
+                        ],
+                        output="screen",
+                        condition=IfCondition(LaunchConfiguration("with_bridge")),
+                    ),
+                    Node(
+                        package=PACKAGE,
+                        executable="radar_diffusion_node",
+                        name="radar_diffusion_node",
+                        parameters=[LaunchConfiguration("params_file"), use_sim_time],
+                        remappings=[(NODE_INPUT_TOPIC, LaunchConfiguration("input_topic"))],
+                        output="screen",
+                    ),
+                    OpaqueFunction(function=_radar_transform),
+                ]
             ),
         ]
     )
