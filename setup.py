@@ -29,15 +29,12 @@ setup(
             "models/*.json",
         ]
     },
+    # The models and calibration are package data (resources.py finds them next to the code), installed once.
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", files("config/*")),
         (f"share/{PACKAGE}/launch", files("launch/*.py")),
-        (
-            f"share/{PACKAGE}/models",
-            files(f"{PACKAGE}/models/*.onnx") + files(f"{PACKAGE}/models/*.md") + files(f"{PACKAGE}/models/*.json"),
-        ),
         (f"share/{PACKAGE}/calib", files(f"{PACKAGE}/calib/coloradar/single_chip/*.txt")),
     ],
     install_requires=["setuptools"],

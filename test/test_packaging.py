@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -13,28 +14,190 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+# What `colcon test` runs (README "Workspace install"): the fast packaging and launch checks.
+COLCON_TEST_SUBSET = ("test/test_packaging.py", "test/test_launch.py", "-m", "not slow")
 
 
-def test_package_xml_declares_format_3_ament_python_and_dependencies():
+RUNTIME_ENTRY_MODULES = (
+    "radar_diffusion_ros/ros/node.py",
+    "radar_diffusion_ros/ros/bridge.py",
+    "radar_diffusion_ros/ros/bag_replay.py",
+    "radar_diffusion_ros/cli/process.py",
+)
+# Python module -> (rosdep key, pip requirement); ROS packages are their own rosdep keys.
+PYTHON_DEPENDENCIES = {
+    "numpy": ("python3-numpy", "numpy"),
+    "scipy": ("python3-scipy", "scipy"),
+    "serial": ("python3-serial", "pyserial"),
+    "tqdm": ("python3-tqdm", "tqdm"),
+    "onnxruntime": ("python3-onnxruntime-pip", "onnxruntime"),
+    "rosbags": ("python3-rosbags-pip", "rosbags"),
+}
+# Brought by rosbags (its compressed-chunk readers), used by the bag salvage.
+PROVIDED_BY = {"lz4": "rosbags", "backports": "rosbags"}
+TRAINING_ONLY = {"torch", "onnx", "matplotlib", "contourpy", "pypatchworkpp", "psutil", "yaml"}
+
+
+def package_depends() -> dict[str, set[str]]:
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(ROOT / "package.xml").getroot()
+    depends: dict[str, set[str]] = {}
+    for element in root:
+        if element.tag.endswith("depend"):
+            depends.setdefault(element.tag, set()).add(element.text.strip())
+    return depends
+
+
+def imports_of(path: Path) -> tuple[set[str], set[Path]]:
+    """(third-party top-level modules, package files) that ``path`` imports anywhere in it."""
+    import ast
+
+    third_party, package_files = set(), set()
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [(a.name, 0) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            names = [(node.module or "", node.level)]
+            if node.level:
+                names += [(f"{node.module}.{a.name}" if node.module else a.name, node.level) for a in node.names]
+        else:
+            continue
+        for name, level in names:
+            if level:
+                base = path.parent
+                for _ in range(level - 1):
+                    base = base.parent
+                target = base.joinpath(*name.split(".")) if name else base
+                for candidate in (target.with_suffix(".py"), target / "__init__.py"):
+                    if candidate.is_file():
+                        package_files.add(candidate)
+            elif name.split(".")[0] == "radar_diffusion_ros":
+                target = ROOT.joinpath(*name.split("."))
+                for candidate in (target.with_suffix(".py"), target / "__init__.py"):
+                    if candidate.is_file():
+                        package_files.add(candidate)
+            elif name.split(".")[0] not in sys.stdlib_module_names:
+                third_party.add(name.split(".")[0])
+    return third_party, package_files
+
+
+def runtime_imports() -> set[str]:
+    """Third-party modules the nodes, bag replay and `process` may import (all their package modules)."""
+    pending = [ROOT / p for p in RUNTIME_ENTRY_MODULES]
+    seen: set[Path] = set()
+    modules: set[str] = set()
+    while pending:
+        path = pending.pop()
+        if path in seen:
+            continue
+        seen.add(path)
+        third_party, files = imports_of(path)
+        modules |= third_party
+        pending += files - seen
+    return modules
+
+
+def test_package_xml_is_format_3_ament_python():
     import xml.etree.ElementTree as ET
 
     root = ET.parse(ROOT / "package.xml").getroot()
     assert root.get("format") == "3" and root.findtext("name") == "radar_diffusion_ros"
     assert root.find("export/build_type").text == "ament_python"
-    depends = {e.text for e in root if e.tag.endswith("depend")}
-    for name in (
-        "rclpy",
-        "std_msgs",
-        "sensor_msgs",
-        "diagnostic_msgs",
-        "builtin_interfaces",
-        "dca1000_device",
-        "python3-numpy",
-    ):
-        assert name in depends, name
-    assert any("onnxruntime" in d for d in depends)
     assert (ROOT / "resource" / "radar_diffusion_ros").is_file()
     assert "install_scripts=$base/lib/radar_diffusion_ros" in (ROOT / "setup.cfg").read_text()
+
+
+def test_package_xml_exec_depends_are_exactly_what_the_runtime_imports():
+    import ast
+
+    from radar_diffusion_ros.ros.bag_replay import REPLAYED_MESSAGE_PACKAGES
+
+    modules = runtime_imports()
+    assert not modules & TRAINING_ONLY, modules & TRAINING_ONLY  # the nodes run without torch and matplotlib
+    launch_tree = ast.parse((ROOT / "launch" / "radar_diffusion.launch.py").read_text())
+    launch_imports = imports_of(ROOT / "launch" / "radar_diffusion.launch.py")[0]
+    launched = {
+        kw.value.value
+        for node in ast.walk(launch_tree)
+        if isinstance(node, ast.Call)
+        for kw in node.keywords
+        if kw.arg == "package" and isinstance(kw.value, ast.Constant)
+    } - {"radar_diffusion_ros"}
+    needed = set()
+    for module in (modules | launch_imports) - set(PROVIDED_BY):
+        needed.add(PYTHON_DEPENDENCIES[module][0] if module in PYTHON_DEPENDENCIES else module)
+    needed |= set(REPLAYED_MESSAGE_PACKAGES) | launched
+    declared = package_depends()["exec_depend"]
+    assert needed - declared == set(), "imported but not declared"
+    assert declared - needed == set(), "declared but not imported"
+
+
+def test_test_depends_cover_the_test_tooling_and_pip_keys_are_documented():
+    depends = package_depends()
+    assert "--timeout" in (ROOT / "pytest.ini").read_text() and "python3-pytest-timeout" in depends["test_depend"]
+    assert {"python3-pytest", "python3-hypothesis", "python3-psutil"} <= depends["test_depend"]
+    readme = (ROOT / "README.md").read_text()
+    for key in sorted(k for k in depends["exec_depend"] if k.endswith("-pip")):
+        assert key in readme, f"{key}: say in the README how pip-only keys are installed"
+
+
+def requirement_names(path: Path) -> set[str]:
+    names = set()
+    for line in path.read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line and not line.startswith("-r"):
+            names.add(re.split(r"[<>=!~\[ ]", line, maxsplit=1)[0].lower())
+    return names
+
+
+def test_runtime_requirements_are_separate_from_training_and_development():
+    runtime = requirement_names(ROOT / "requirements.txt")
+    pip_modules = runtime_imports() & set(PYTHON_DEPENDENCIES)
+    assert {PYTHON_DEPENDENCIES[m][1].lower() for m in pip_modules} == runtime
+    train = requirement_names(ROOT / "requirements-train.txt")
+    assert {"torch", "onnx", "matplotlib"} <= train and not train & runtime
+    assert "-r requirements.txt" in (ROOT / "requirements-train.txt").read_text()
+    assert "-r requirements-train.txt" in (ROOT / "requirements-dev.txt").read_text()
+    assert "requirements-dev.txt" in (ROOT / "scripts" / "setup_venv.sh").read_text()
+
+
+BLOCKED_IMPORTS = """
+import sys
+
+class Blocked:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("torch", "matplotlib", "onnx"):
+            raise ImportError(f"{name} is blocked in this test")
+        return None
+
+sys.meta_path.insert(0, Blocked())
+import rclpy
+from radar_diffusion_ros.ros import bag_replay, bridge, node
+from radar_diffusion_ros.cli import process
+from radar_diffusion_ros.data.bag_reader import BagSource
+
+rclpy.init()
+started = node.RadarDiffusionNode()
+print("started", started.subscription.topic_name, started.runner.provider)
+started.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def test_node_bridge_and_bag_replay_import_and_start_without_torch_and_matplotlib():
+    from radar_diffusion_ros.ros.streaming import local_ros_environment
+
+    result = subprocess.run(
+        [sys.executable, "-c", BLOCKED_IMPORTS],
+        env=local_ros_environment(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "started /dca_node/data_cube CPUExecutionProvider" in result.stdout
 
 
 def test_launch_file_is_valid_python_with_a_launch_description():
@@ -87,8 +250,8 @@ def test_wheel_carries_calibration_messages_models_and_entry_points(tmp_path):
 
 
 @pytest.mark.slow
-def test_colcon_builds_the_workspace(tmp_path):
-    """colcon build of dca1000_device (ament_cmake) and radar_diffusion_ros (ament_python).
+def test_colcon_builds_and_tests_the_workspace(tmp_path):
+    """colcon build of dca1000_device (ament_cmake) and radar_diffusion_ros (ament_python), then colcon test.
 
     Against this venv's ROS wheels, so the venv's CMake fix-up is passed in --cmake-args; in a full
     ROS install the same command needs no --cmake-args.
@@ -133,9 +296,10 @@ def test_colcon_builds_the_workspace(tmp_path):
         "config/radar_diffusion.yaml",
         "config/fastdds_large_frames.xml",
         "launch/radar_diffusion.launch.py",
-        "models/default_cd.onnx",
     ):
         assert (share / path).is_file(), path
+    models = sorted(p.name for p in (install / "radar_diffusion_ros").rglob("*.onnx"))
+    assert models == ["default_cd.onnx", "default_edm.onnx"], models  # installed once, as package data
     site = next((install / "dca1000_device" / "lib").glob("python3*/site-packages"))
     check = subprocess.run(
         [sys.executable, "-c", "from dca1000_device.msg import RadarCubeMsg; print(RadarCubeMsg.__module__)"],
@@ -157,3 +321,20 @@ def test_colcon_builds_the_workspace(tmp_path):
             text=True,
         ).stdout
     ), check.stderr
+    # colcon test runs a subset of the suite against the installed package (the README's command).
+    test = subprocess.run(
+        [colcon, "test", "--packages-select", "radar_diffusion_ros", "--pytest-args", *COLCON_TEST_SUBSET],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert test.returncode == 0, test.stdout[-3000:] + test.stderr[-3000:]
+    results = subprocess.run(
+        [colcon, "test-result", "--all", "--verbose"], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert results.returncode == 0, results.stdout[-3000:]
+    summary = results.stdout.strip().splitlines()[-1]
+    assert re.match(r"Summary: \d+ tests, 0 errors, 0 failures, \d+ skipped", summary), results.stdout[-2000:]
+    assert int(summary.split()[1]) >= 10, summary

@@ -39,6 +39,8 @@ DEFAULT_TOPICS = (
     "/tf_static",
     "/gx5/imu/data",
 )
+# Message packages of the recorded types above that bag_replay converts (imported by name at run time).
+REPLAYED_MESSAGE_PACKAGES = ("dca1000_device", "sensor_msgs", "nav_msgs", "geometry_msgs", "tf2_msgs", "std_msgs")
 # After the radar topic's subscribers are seen, let the reliable endpoints finish matching on their side.
 MATCH_SETTLE_S = 0.5
 
