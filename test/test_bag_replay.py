@@ -228,14 +228,14 @@ def test_process_writes_dense_and_cfar_clouds_to_a_readable_mcap(bags, tmp_path)
     assert (out / "metadata.yaml").is_file() and list(out.glob("*.mcap"))
     with AnyReader([out], default_typestore=ros2_typestore()) as reader:
         topics = {c.topic: c for c in reader.connections}
-        assert {"/radar/dense_points", "/radar/cfar_points", "/os1_cloud_node/points"} <= set(topics)
+        assert {"/dense_points", "/cfar_points", "/os1_cloud_node/points"} <= set(topics)
         dense = [
             reader.deserialize(raw, c.msgtype)
-            for c, _, raw in reader.messages(connections=[topics["/radar/dense_points"]])
+            for c, _, raw in reader.messages(connections=[topics["/dense_points"]])
         ]
         cfar = [
             reader.deserialize(raw, c.msgtype)
-            for c, _, raw in reader.messages(connections=[topics["/radar/cfar_points"]])
+            for c, _, raw in reader.messages(connections=[topics["/cfar_points"]])
         ]
     assert len(dense) == len(cfar) == FRAMES
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in dense]

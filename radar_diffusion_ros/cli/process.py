@@ -2,8 +2,8 @@
 
 Reads ColoRadar ROS 1 bags or ROS 2 bags (rosbags; a truncated bag is salvaged as ``prepare``
 does: one warning, the readable part processed), runs decode -> RAH -> consistency model ->
-points on each ``dca1000_device/RadarCubeMsg`` and writes ``/radar/dense_points`` (and with
-``--cfar`` ``/radar/cfar_points``) as sensor_msgs/PointCloud2 to a ROS 2 bag (mcap by default),
+points on each ``dca1000_device/RadarCubeMsg`` and writes ``/dense_points`` (and with
+``--cfar`` ``/cfar_points``; the node's topics in the root namespace) as sensor_msgs/PointCloud2 to a ROS 2 bag (mcap by default),
 stamped like the input frames. ``--copy-topics`` copies other topics (LiDAR, TF, ...) through.
 """
 
@@ -29,8 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true")
     parser.add_argument("--model", type=Path, help="consistency model (default: the packaged one)")
     parser.add_argument("--radar-topic", default="/dca_node/data_cube")
-    parser.add_argument("--output-topic", default="/radar/dense_points")
-    parser.add_argument("--cfar", action="store_true", help="also write the OS-CFAR cloud on /radar/cfar_points")
+    parser.add_argument("--output-topic", default="/dense_points", help="topic of the dense clouds (the node's name)")
+    parser.add_argument("--cfar", action="store_true", help="also write the OS-CFAR cloud (on --cfar-topic)")
+    parser.add_argument("--cfar-topic", default="/cfar_points")
     parser.add_argument(
         "--copy-topics", nargs="*", default=[], help="input topics to copy into the output bag unchanged"
     )
@@ -110,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         dense = writer.add_connection(args.output_topic, "sensor_msgs/msg/PointCloud2", typestore=store)
         cfar = (
-            writer.add_connection("/radar/cfar_points", "sensor_msgs/msg/PointCloud2", typestore=store)
+            writer.add_connection(args.cfar_topic, "sensor_msgs/msg/PointCloud2", typestore=store)
             if args.cfar
             else None
         )

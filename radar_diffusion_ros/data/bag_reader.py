@@ -125,6 +125,8 @@ class BagSource:
 
     def _indexed(self, topics, start_s, duration_s):
         connections = [c for c in self.reader.connections if c.topic in topics]
+        if not connections:
+            return  # rosbags reads every connection when given none
         start, stop = self._window(self.reader.start_time, start_s, duration_s)
         iterator = self.reader.messages(connections=connections, start=start, stop=None if stop is None else stop + 1)
         while True:
