@@ -230,12 +230,10 @@ def test_process_writes_dense_and_cfar_clouds_to_a_readable_mcap(bags, tmp_path)
         topics = {c.topic: c for c in reader.connections}
         assert {"/dense_points", "/cfar_points", "/os1_cloud_node/points"} <= set(topics)
         dense = [
-            reader.deserialize(raw, c.msgtype)
-            for c, _, raw in reader.messages(connections=[topics["/dense_points"]])
+            reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[topics["/dense_points"]])
         ]
         cfar = [
-            reader.deserialize(raw, c.msgtype)
-            for c, _, raw in reader.messages(connections=[topics["/cfar_points"]])
+            reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[topics["/cfar_points"]])
         ]
     assert len(dense) == len(cfar) == FRAMES
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in dense]
