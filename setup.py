@@ -38,6 +38,8 @@ setup(
         (f"share/{PACKAGE}/calib", files(f"{PACKAGE}/calib/coloradar/single_chip/*.txt")),
     ],
     install_requires=["setuptools"],
+    # colcon test runs pytest (not unittest) for packages that declare it here, as ROS's templates do.
+    extras_require={"test": ["pytest"]},
     zip_safe=False,
     maintainer="radar_diffusion_ros maintainers",
     maintainer_email="maintainers@radar-diffusion-ros.dev",

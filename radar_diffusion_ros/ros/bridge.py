@@ -1,8 +1,9 @@
 """``dca1000_bridge``: raw frames from an AWR1843 + DCA1000EVM to ``dca1000_device/RadarCubeMsg``.
 
 A thin ROS adapter over :class:`radar_diffusion_ros.dca1000.session.Dca1000Bridge`: parameters
-(declared with descriptors, validated on set), the RadarCubeMsg publisher (reliable keep-last 2 by
-default: a 786 KB frame sent best-effort is lost entirely with default Fast DDS) and ``/diagnostics``.
+(:data:`radar_diffusion_ros.ros.parameters.BRIDGE_PARAMETERS`), the RadarCubeMsg publisher on the
+relative ``dca_node/data_cube`` (reliable keep-last 2 by default, standard ``qos_overrides``: a
+786 KB frame sent best-effort is lost entirely with default Fast DDS) and ``/diagnostics``.
 
 Hardware: ``ros2 run radar_diffusion_ros dca1000_bridge --ros-args -p allow_remote:=true
 -p radar_port:=/dev/ttyACM0 -p radar_cfg:=my.cfg`` (the DCA1000 addresses default to TI's
