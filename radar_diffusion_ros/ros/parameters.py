@@ -196,8 +196,9 @@ class ParameterTable:
     def check_retired(self, node) -> None:
         """Refuse removed parameter names (rclpy would silently ignore them) with what replaces them."""
         given = set(getattr(node, "_parameter_overrides", {}))  # rclpy keeps no public list of overrides
-        for name in sorted(given & set(self.retired)):
-            raise StartupError(f"parameter {name} was removed: {self.retired[name]}")
+        retired = sorted(given & set(self.retired))
+        if retired:
+            raise StartupError(f"parameter {retired[0]} was removed: {self.retired[retired[0]]}")
 
 
 def qos_depth_check(low: int = 1, high: int = 100):
