@@ -317,9 +317,9 @@ def test_replay_into_a_freshly_started_node_gives_one_cloud_per_frame(bag20, tmp
     bag, _ = bag20
     expected = radar_stamps(bag)
     assert len(expected) == 20
-    # At a quarter of the recorded 10 Hz, so that a loaded machine does not make the node drop frames
+    # At a tenth of the recorded 10 Hz, so that a loaded machine does not make the node drop frames
     # (latest-frame policy); what is tested is that the first frames are not lost to start-up.
-    clouds, result = replay_into_fresh_node(bag, "/fresh", tmp_path, "--rate", "0.25")
+    clouds, result = replay_into_fresh_node(bag, "/fresh", tmp_path, "--rate", "0.1")
     assert result.returncode == 0, result.stderr
     got = sorted(c.stamp_s for c in clouds)
     missing = [i for i, stamp in enumerate(expected) if not np.isclose(got, stamp, atol=1e-6, rtol=0).any()]
@@ -339,11 +339,13 @@ def test_truncated_bag_is_salvaged_by_replay_and_process(bag20, tmp_path):
     with BagSource(cut, warn=lambda message: None) as source:
         assert source.salvaged and "cannot be read normally" in source.warnings[0]
 
-    clouds, result = replay_into_fresh_node(cut, "/salvaged", tmp_path, "--rate", "0.25")
+    clouds, result = replay_into_fresh_node(cut, "/salvaged", tmp_path, "--rate", "0.1")
     assert result.returncode == 0, result.stderr
     warnings = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
     assert len(warnings) == 2 and "cut.bag" in warnings[0], result.stderr  # salvaging, and where it stopped
-    np.testing.assert_allclose(sorted(c.stamp_s for c in clouds), readable, atol=1e-6)
+    got = sorted(c.stamp_s for c in clouds)
+    missing = [i for i, stamp in enumerate(readable) if not np.isclose(got, stamp, atol=1e-6, rtol=0).any()]
+    assert missing == [] and len(got) == len(readable), f"readable frames without a cloud: {missing}"
 
     out = tmp_path / "processed"
     assert main(["process", str(cut), "--out", str(out), "--quiet"]) == 0
