@@ -32,18 +32,13 @@ def bags(tmp_path_factory):
 
 
 def radar_stamps(bag) -> list[float]:
-    from radar_diffusion_ros.ros.bag_replay import open_reader
+    from radar_diffusion_ros.data.bag_reader import BagSource
 
-    reader = open_reader(bag)
-    try:
-        connections = [c for c in reader.connections if c.topic == "/dca_node/data_cube"]
-        stamps = []
-        for connection, _, raw in reader.messages(connections=connections):
-            msg = reader.deserialize(raw, connection.msgtype)
-            stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-        return stamps
-    finally:
-        reader.close()
+    with BagSource(bag) as reader:
+        return [
+            msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            for _, _, _, msg in reader.messages(["/dca_node/data_cube"])
+        ]
 
 
 def replay(bag, *extra, timeout=120):
@@ -55,6 +50,8 @@ def replay(bag, *extra, timeout=120):
         "--rate",
         "0.5",
         "--wait-for-subscribers",
+        "1",
+        "--wait-timeout",
         "30",
         "--quiet",
         *extra,
@@ -100,6 +97,9 @@ def test_replay_publishes_clock_tf_lidar_and_remaps(bags):
     node.create_subscription(Clock, "/clock", got["clock"].append, 50)
     node.create_subscription(TFMessage, "/tf", got["tf"].append, 50)
     node.create_subscription(PointCloud2, "/remapped/points", got["lidar"].append, 50)
+    from dca1000_device.msg import RadarCubeMsg
+
+    node.create_subscription(RadarCubeMsg, "/probe/data_cube", lambda m: None, 2)  # what the replay waits for
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     process = subprocess.Popen(
@@ -111,8 +111,12 @@ def test_replay_publishes_clock_tf_lidar_and_remaps(bags):
             "--rate",
             "2",
             "--quiet",
+            "--wait-for-subscribers",
+            "1",
             "--remap",
             "/os1_cloud_node/points:=/remapped/points",
+            "--remap",
+            "/dca_node/data_cube:=/probe/data_cube",
         ],
         env=local_ros_environment(),
         stderr=subprocess.PIPE,
@@ -149,7 +153,7 @@ def test_replay_start_and_duration_select_a_window(bags):
     node = rclpy.create_node("replay_window_probe", context=context)
     got = []
     node.create_subscription(
-        RadarCubeMsg, "/dca_node/data_cube", got.append, QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+        RadarCubeMsg, "/window/data_cube", got.append, QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
     )
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -165,9 +169,11 @@ def test_replay_start_and_duration_select_a_window(bags):
             "--duration",
             "0.3",
             "--wait-for-subscribers",
-            "20",
+            "1",
             "--topics",
             "/dca_node/data_cube",
+            "--remap",
+            "/dca_node/data_cube:=/window/data_cube",
         ],
         env=local_ros_environment(),
     )
@@ -183,11 +189,10 @@ def test_replay_start_and_duration_select_a_window(bags):
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
-    from radar_diffusion_ros.ros.bag_replay import open_reader
+    from radar_diffusion_ros.data.bag_reader import BagSource
 
-    reader = open_reader(bags["rosbag2"])
-    start = reader.start_time * 1e-9
-    reader.close()
+    with BagSource(bags["rosbag2"]) as reader:
+        start = reader.start_ns * 1e-9
     window = [s for s in stamps if start + 0.25 - 0.02 <= s <= start + 0.55 + 0.02]
     assert 1 <= len(got) <= len(window) + 1, (len(got), window)
 
@@ -223,14 +228,12 @@ def test_process_writes_dense_and_cfar_clouds_to_a_readable_mcap(bags, tmp_path)
     assert (out / "metadata.yaml").is_file() and list(out.glob("*.mcap"))
     with AnyReader([out], default_typestore=ros2_typestore()) as reader:
         topics = {c.topic: c for c in reader.connections}
-        assert {"/radar/dense_points", "/radar/cfar_points", "/os1_cloud_node/points"} <= set(topics)
+        assert {"/dense_points", "/cfar_points", "/os1_cloud_node/points"} <= set(topics)
         dense = [
-            reader.deserialize(raw, c.msgtype)
-            for c, _, raw in reader.messages(connections=[topics["/radar/dense_points"]])
+            reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[topics["/dense_points"]])
         ]
         cfar = [
-            reader.deserialize(raw, c.msgtype)
-            for c, _, raw in reader.messages(connections=[topics["/radar/cfar_points"]])
+            reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[topics["/cfar_points"]])
         ]
     assert len(dense) == len(cfar) == FRAMES
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in dense]
@@ -253,19 +256,18 @@ def test_rosbags_to_rclpy_conversion(bags):
     from sensor_msgs.msg import PointCloud2
     from tf2_msgs.msg import TFMessage
 
-    from radar_diffusion_ros.ros.bag_replay import open_reader
+    from radar_diffusion_ros.data.bag_reader import BagSource
     from radar_diffusion_ros.ros.conversions import rclpy_class, to_rclpy
 
     assert rclpy_class("dca1000_device/msg/RadarCubeMsg") is RadarCubeMsg and rclpy_class("nope/msg/X") is None
-    reader = open_reader(bags["rosbag1"])
+    reader = BagSource(bags["rosbag1"])
     try:
         seen = set()
-        for connection, _, raw in reader.messages():
-            if connection.topic in seen:
+        for topic, msgtype, _, source in reader.messages(reader.topics):
+            if topic in seen:
                 continue
-            seen.add(connection.topic)
-            source = reader.deserialize(raw, connection.msgtype)
-            converted = to_rclpy(source, rclpy_class(connection.msgtype))
+            seen.add(topic)
+            converted = to_rclpy(source, rclpy_class(msgtype))
             if isinstance(converted, RadarCubeMsg):
                 np.testing.assert_array_equal(np.frombuffer(converted.samples, np.int16), source.samples)
                 assert converted.header.stamp.sec == source.header.stamp.sec and converted.num_tx == 3
@@ -279,3 +281,141 @@ def test_rosbags_to_rclpy_conversion(bags):
     finally:
         reader.close()
     assert {"/dca_node/data_cube", "/os1_cloud_node/points", "/tf"} <= seen
+
+
+@pytest.fixture(scope="module")
+def bag20(tmp_path_factory):
+    """A 20-frame ROS 1 bag and a copy cut at 60 % of its size (no index, last chunks lost)."""
+    root = tmp_path_factory.mktemp("bag20")
+    plan = SimulationPlan(kinds=("lab",), sequences_per_kind=1, frames_per_sequence=20, seed=9, test_fraction=0.0)
+    simulate_recordings(root / "rec", plan, "rosbag1", log=lambda *a, **k: None)
+    (bag,) = (root / "rec").glob("*.bag")
+    cut = root / "cut.bag"
+    data = bag.read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    return bag, cut
+
+
+def replay_into_fresh_node(bag, namespace: str, tmp_path, *extra) -> tuple[list, subprocess.CompletedProcess]:
+    """Start a node and, at the same moment, a replay that waits for it; returns the clouds and the replay."""
+    from radar_diffusion_ros.ros.streaming import NodeProcess
+
+    node = NodeProcess(ros_args=["-r", f"__ns:={namespace}"], log_path=tmp_path / "node.log")
+    client = StreamClient(name="fresh_node_client", namespace=namespace)
+    try:
+        result = replay(bag, "--remap", f"/dca_node/data_cube:={namespace}/dca_node/data_cube", *extra, timeout=180)
+        client.wait_for_clouds(1000, 3.0)  # the last frame's cloud
+        return list(client.collected.clouds), result
+    finally:
+        client.close()
+        node.stop()
+
+
+@pytest.mark.slow
+def test_replay_into_a_freshly_started_node_gives_one_cloud_per_frame(bag20, tmp_path):
+    default_model()
+    bag, _ = bag20
+    expected = radar_stamps(bag)
+    assert len(expected) == 20
+    # At a tenth of the recorded 10 Hz, so that a loaded machine does not make the node drop frames
+    # (latest-frame policy); what is tested is that the first frames are not lost to start-up.
+    clouds, result = replay_into_fresh_node(bag, "/fresh", tmp_path, "--rate", "0.1")
+    assert result.returncode == 0, result.stderr
+    got = sorted(c.stamp_s for c in clouds)
+    missing = [i for i, stamp in enumerate(expected) if not np.isclose(got, stamp, atol=1e-6, rtol=0).any()]
+    assert missing == [] and len(got) == 20, f"frames without a cloud: {missing}"
+
+
+@pytest.mark.slow
+def test_truncated_bag_is_salvaged_by_replay_and_process(bag20, tmp_path):
+    from radar_diffusion_ros.cli import main
+    from radar_diffusion_ros.data.bag_reader import BagSource
+
+    default_model()
+    bag, cut = bag20
+    readable = radar_stamps(cut)
+    assert 1 <= len(readable) < 20
+    np.testing.assert_allclose(readable, radar_stamps(bag)[: len(readable)], atol=1e-6)
+    with BagSource(cut, warn=lambda message: None) as source:
+        assert source.salvaged and "cannot be read normally" in source.warnings[0]
+
+    clouds, result = replay_into_fresh_node(cut, "/salvaged", tmp_path, "--rate", "0.1")
+    assert result.returncode == 0, result.stderr
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warnings) == 2 and "cut.bag" in warnings[0], result.stderr  # salvaging, and where it stopped
+    got = sorted(c.stamp_s for c in clouds)
+    missing = [i for i, stamp in enumerate(readable) if not np.isclose(got, stamp, atol=1e-6, rtol=0).any()]
+    assert missing == [] and len(got) == len(readable), f"readable frames without a cloud: {missing}"
+
+    out = tmp_path / "processed"
+    assert main(["process", str(cut), "--out", str(out), "--quiet"]) == 0
+    with BagSource(out) as processed:
+        dense = [m for _, _, _, m in processed.messages(["/dense_points"])]
+    assert [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in dense] == pytest.approx(readable, abs=1e-6)
+
+
+def test_diagnostics_turn_stale_when_a_replay_under_sim_time_ends(bags):
+    """The diagnostics timer runs on the steady clock: /clock stopping with the replay does not silence it."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    default_model()
+    node = InProcessNode(
+        namespace="/sim",
+        ros_args=("-r", "__node:=sim_time_node"),
+        use_sim_time=True,
+        stale_timeout_s=1.0,
+        diagnostics_period_s=0.25,
+    )
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    probe = rclpy.create_node("stale_probe", context=context)
+    levels: list[tuple[float, int]] = []
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            if status.name.startswith("sim_time_node:"):
+                levels.append((time.monotonic(), status.level[0] if isinstance(status.level, bytes) else status.level))
+
+    probe.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(probe)
+    try:
+        process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "radar_diffusion_ros.ros.bag_replay",
+                str(bags["rosbag2"]),
+                "--quiet",
+                "--rate",
+                "0.5",
+                "--wait-for-subscribers",
+                "1",
+                "--wait-timeout",
+                "30",
+                "--remap",
+                "/dca_node/data_cube:=/sim/dca_node/data_cube",
+            ],
+            env=local_ros_environment(),
+        )
+        deadline = time.monotonic() + 90
+        while process.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert process.returncode == 0
+        ended = time.monotonic()
+        assert node.node.monitor.processed >= 1
+        assert node.node.get_clock().ros_time_is_active
+        while time.monotonic() < ended + 6:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        executor.shutdown()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+        node.close()
+    during = [level for t, level in levels if t <= ended]
+    after = [level for t, level in levels if t > ended + 2.0]
+    assert during and min(during) < 3, levels  # OK / WARN while frames came
+    assert after and set(after) == {3}, levels  # STALE once /clock and the frames stopped

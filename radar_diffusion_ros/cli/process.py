@@ -1,8 +1,9 @@
 """``radar-diffusion process <bag> --out <bag>``: the pipeline on every radar frame of a bag, no ROS.
 
-Reads ColoRadar ROS 1 bags or ROS 2 bags (rosbags), runs decode -> RAH -> consistency model ->
-points on each ``dca1000_device/RadarCubeMsg`` and writes ``/radar/dense_points`` (and with
-``--cfar`` ``/radar/cfar_points``) as sensor_msgs/PointCloud2 to a ROS 2 bag (mcap by default),
+Reads ColoRadar ROS 1 bags or ROS 2 bags (rosbags; a truncated bag is salvaged as ``prepare``
+does: one warning, the readable part processed), runs decode -> RAH -> consistency model ->
+points on each ``dca1000_device/RadarCubeMsg`` and writes ``/dense_points`` (and with
+``--cfar`` ``/cfar_points``; the node's topics in the root namespace) as sensor_msgs/PointCloud2 to a ROS 2 bag (mcap by default),
 stamped like the input frames. ``--copy-topics`` copies other topics (LiDAR, TF, ...) through.
 """
 
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import CliError
+from .options import add_array_orientation
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,8 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true")
     parser.add_argument("--model", type=Path, help="consistency model (default: the packaged one)")
     parser.add_argument("--radar-topic", default="/dca_node/data_cube")
-    parser.add_argument("--output-topic", default="/radar/dense_points")
-    parser.add_argument("--cfar", action="store_true", help="also write the OS-CFAR cloud on /radar/cfar_points")
+    parser.add_argument("--output-topic", default="/dense_points", help="topic of the dense clouds (the node's name)")
+    parser.add_argument("--cfar", action="store_true", help="also write the OS-CFAR cloud (on --cfar-topic)")
+    parser.add_argument("--cfar-topic", default="/cfar_points")
     parser.add_argument(
         "--copy-topics", nargs="*", default=[], help="input topics to copy into the output bag unchanged"
     )
@@ -42,6 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--antenna", type=Path, help="antenna_cfg.txt (default: packaged ColoRadar)")
     parser.add_argument("--coupling", type=Path, help="coupling_calib.txt (default: packaged ColoRadar when it fits)")
     parser.add_argument("--no-coupling", action="store_true")
+    add_array_orientation(parser, what="the recording's radar")
     parser.add_argument("--quiet", action="store_true")
 
 
@@ -50,21 +54,20 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .. import resources
+    from ..data.bag_reader import BagError, BagSource
     from ..data.rosmsgs import ros2_typestore
     from ..model.runner import ConsistencyRunner, ModelError
     from ..pipeline import PipelineSettings, PipelineSettingsError, RadarPipeline
     from ..pointcloud2 import write_points
     from ..radar.adc import RadarFrameError, check_message_dimensions
     from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
-    from ..ros.bag_replay import BagReplayError, open_reader
 
     try:
-        reader = open_reader(args.bag)
-    except BagReplayError as exc:
+        reader = BagSource(args.bag)
+    except BagError as exc:
         raise CliError(str(exc)) from None
-    radar_connections = [c for c in reader.connections if c.topic == args.radar_topic]
-    if not radar_connections:
-        topics = sorted({c.topic for c in reader.connections})
+    if args.radar_topic not in reader.topics:
+        topics = sorted(reader.topics)
         reader.close()
         raise CliError(f"{args.bag}: no {args.radar_topic} topic (the bag has {topics})")
     if args.out.exists():
@@ -90,34 +93,31 @@ def run(args: argparse.Namespace) -> int:
     try:
         dense = writer.add_connection(args.output_topic, "sensor_msgs/msg/PointCloud2", typestore=store)
         cfar = (
-            writer.add_connection("/radar/cfar_points", "sensor_msgs/msg/PointCloud2", typestore=store)
+            writer.add_connection(args.cfar_topic, "sensor_msgs/msg/PointCloud2", typestore=store)
             if args.cfar
             else None
         )
-        copies = {}
-        for connection in reader.connections:
-            if connection.topic in args.copy_topics and connection.topic not in copies:
-                copies[connection.topic] = writer.add_connection(connection.topic, connection.msgtype, typestore=store)
-        selected = radar_connections + [c for c in reader.connections if c.topic in copies]
-        total = sum(c.msgcount for c in radar_connections)
-        bar = tqdm(total=total, desc="process", unit="frame", disable=args.quiet)
-        for connection, timestamp, raw in reader.messages(connections=selected):
-            if connection.topic in copies:
+        copies = {
+            topic: writer.add_connection(topic, msgtype, typestore=store)
+            for topic, msgtype in reader.topics.items()
+            if topic in args.copy_topics
+        }
+        uncopyable: set[str] = set()
+        bar = tqdm(total=reader.count(args.radar_topic), desc="process", unit="frame", disable=args.quiet)
+        for topic, msgtype, timestamp, msg in reader.messages([args.radar_topic, *copies]):
+            if topic in copies:
                 try:
-                    message = reader.deserialize(raw, connection.msgtype)
-                    writer.write(copies[connection.topic], timestamp, store.serialize_cdr(message, connection.msgtype))
-                except Exception as exc:
-                    print(
-                        f"warning: skipping an undecodable {connection.msgtype} on {connection.topic}: {exc}",
-                        file=sys.stderr,
-                    )
+                    writer.write(copies[topic], timestamp, store.serialize_cdr(msg, msgtype))
+                except Exception as exc:  # noqa: BLE001 - e.g. a ROS 1 layout read from a salvaged bag
+                    if topic not in uncopyable:
+                        uncopyable.add(topic)
+                        print(f"warning: {topic} ({msgtype}) cannot be copied: {exc}", file=sys.stderr)
                 continue
             bar.update(1)
             try:
-                msg = reader.deserialize(raw, connection.msgtype)
                 if pipeline is None:
                     check_message_dimensions(msg)
-                    waveform = Waveform.from_message(msg, source=f"{args.bag}:{args.radar_topic}")
+                    waveform = Waveform.from_message(msg, source=f"{args.bag}:{topic}")
                     antenna = (
                         AntennaLayout.from_coloradar_file(args.antenna)
                         if args.antenna
@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
                             waveform.num_chirps_per_frame,
                         ):
                             coupling = None
-                    pipeline = RadarPipeline(runner, RadarConfig(waveform, antenna, coupling))
+                    pipeline = RadarPipeline(runner, RadarConfig(waveform, antenna, coupling, args.array_orientation))
                     settings = PipelineSettings(
                         threshold=runner.metadata.threshold if args.threshold is None else args.threshold,
                         num_steps=args.num_steps,
