@@ -21,10 +21,10 @@ from radar_diffusion_ros.model.lpips import LPIPS
 from radar_diffusion_ros.model.runner import read_metadata
 from radar_diffusion_ros.model.training import (
     TrainConfig,
-    Trainer,
     TrainingError,
     build_model,
     load_checkpoint,
+    make_trainer,
     read_log,
     train,
 )
@@ -161,7 +161,7 @@ def test_resume_matches_an_uninterrupted_run(workdir, teacher, mode):
     # 6 batches per epoch: the interrupted run resumes at step 4 and crosses an epoch boundary.
     train(TrainConfig(out=str(workdir / f"{mode}_straight"), steps=8, **common), progress=False)
     train(TrainConfig(out=str(workdir / f"{mode}_resumed"), steps=4, **common), progress=False)
-    trainer = Trainer(TrainConfig(out=str(workdir / f"{mode}_resumed"), steps=8, **common), progress=False)
+    trainer = make_trainer(TrainConfig(out=str(workdir / f"{mode}_resumed"), steps=8, **common), progress=False)
     assert trainer.resumed and trainer.step == 4
     trainer.run()
     a = load_checkpoint(workdir / f"{mode}_straight" / "checkpoint.pt")
@@ -184,11 +184,11 @@ def test_resume_refuses_changed_settings(workdir, teacher):
         progress=False,
     )
     with pytest.raises(TrainingError, match="batch_size"):
-        Trainer(
+        make_trainer(
             TrainConfig(mode="edm", dataset=str(workdir / "ds"), out=str(out), steps=4, batch_size=4, lr=1e-3),
             progress=False,
         )
-    restarted = Trainer(
+    restarted = make_trainer(
         TrainConfig(
             mode="edm", dataset=str(workdir / "ds"), out=str(out), steps=4, batch_size=4, lr=1e-3, restart=True
         ),
@@ -199,20 +199,20 @@ def test_resume_refuses_changed_settings(workdir, teacher):
 
 def test_training_errors_are_clear(workdir, teacher, student):
     with pytest.raises(TrainingError, match="dataset.json"):
-        Trainer(TrainConfig(mode="edm", dataset=str(workdir / "nowhere"), out=str(workdir / "x")), progress=False)
+        make_trainer(TrainConfig(mode="edm", dataset=str(workdir / "nowhere"), out=str(workdir / "x")), progress=False)
     with pytest.raises(TrainingError, match="fewer than the batch size"):
-        Trainer(
+        make_trainer(
             TrainConfig(mode="edm", dataset=str(workdir / "ds"), out=str(workdir / "x"), batch_size=64), progress=False
         )
     with pytest.raises(TrainingError, match="teacher"):
         TrainConfig(mode="cd", dataset=str(workdir / "ds"), out=str(workdir / "x"))
     with pytest.raises(TrainingError, match="EDM"):
-        Trainer(
+        make_trainer(
             TrainConfig(mode="cd", dataset=str(workdir / "ds"), out=str(workdir / "x"), teacher=str(student)),
             progress=False,
         )
     with pytest.raises(TrainingError, match="RAH frames"):
-        Trainer(
+        make_trainer(
             TrainConfig(
                 mode="cd", dataset=str(workdir / "ds"), out=str(workdir / "x"), teacher=str(teacher), history_frames=2
             ),
@@ -269,7 +269,7 @@ def test_lpips_loss_is_used_and_recorded(workdir, teacher, tmp_path):
     )
     assert load_checkpoint(cd_out / "checkpoint.pt")["loss_used"].startswith("cd_lpips[lpips-alex")
     with pytest.raises(TrainingError, match="not found"):
-        Trainer(
+        make_trainer(
             TrainConfig(
                 mode="edm",
                 dataset=str(workdir / "ds"),

@@ -10,20 +10,15 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import torch
-from torch import nn
 
 from . import sampling
-from .edm import DiffusionConfig, EDMDenoiser, _as_batch, unwrap
-from .unet import UNet
+from .edm import EDMDenoiser, PreconditionedModel, unwrap
 
 
-class ConsistencyFunction(nn.Module):
+class ConsistencyFunction(PreconditionedModel):
+    """``f(x, sigma, rah)`` with the boundary-condition scalings (``f(x, sigma_min) = x``)."""
+
     kind = "consistency"
-
-    def __init__(self, net: UNet, config: DiffusionConfig | None = None):
-        super().__init__()
-        self.net = net
-        self.config = config or DiffusionConfig()
 
     def preconditioning(self, sigma: torch.Tensor):
         sd, smin = self.config.sigma_data, self.config.sigma_min
@@ -32,13 +27,6 @@ class ConsistencyFunction(nn.Module):
         c_in = 1.0 / (sigma**2 + sd**2).sqrt()
         c_noise = sigma.log() / 4.0
         return c_skip, c_out, c_in, c_noise
-
-    def forward(self, x: torch.Tensor, sigma, rah: torch.Tensor) -> torch.Tensor:
-        sigma = _as_batch(sigma, x)
-        c_skip, c_out, c_in, c_noise = self.preconditioning(sigma)
-        view = (-1, 1, 1, 1)
-        f = self.net(torch.cat([c_in.reshape(view) * x, rah], dim=1), c_noise)
-        return c_skip.reshape(view) * x + c_out.reshape(view) * f
 
 
 @torch.no_grad()
@@ -89,7 +77,7 @@ def consistency_distillation_loss(
     else:
         per_sample = distance(out, target_out).reshape(-1)
     loss = per_sample.mean()
-    return loss, {"distance": float(loss.detach())}
+    return loss, {"distance": loss.detach()}
 
 
 @torch.no_grad()

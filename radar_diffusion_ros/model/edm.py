@@ -58,15 +58,35 @@ def _as_batch(sigma, x: torch.Tensor) -> torch.Tensor:
     return sigma.expand(x.shape[0]) if sigma.ndim == 0 else sigma.reshape(x.shape[0])
 
 
-class EDMDenoiser(nn.Module):
-    """``D(x, sigma, rah) = c_skip x + c_out F(c_in x ++ rah, c_noise)`` (EDM Table 1, "Ours")."""
+class PreconditionedModel(nn.Module):
+    """``c_skip(sigma) x + c_out(sigma) F(c_in(sigma) x ++ rah, c_noise(sigma))`` around the U-Net ``F``.
 
-    kind = "edm"
+    Subclasses choose the scalings (``preconditioning``); the forward pass is the same for the EDM
+    denoiser and the consistency function.
+    """
+
+    kind = ""
 
     def __init__(self, net: UNet, config: DiffusionConfig | None = None):
         super().__init__()
         self.net = net
         self.config = config or DiffusionConfig()
+
+    def preconditioning(self, sigma: torch.Tensor):
+        raise NotImplementedError
+
+    def forward(self, x: torch.Tensor, sigma, rah: torch.Tensor) -> torch.Tensor:
+        sigma = _as_batch(sigma, x)
+        c_skip, c_out, c_in, c_noise = self.preconditioning(sigma)
+        view = (-1, 1, 1, 1)
+        f = self.net(torch.cat([c_in.reshape(view) * x, rah], dim=1), c_noise)
+        return c_skip.reshape(view) * x + c_out.reshape(view) * f
+
+
+class EDMDenoiser(PreconditionedModel):
+    """``D(x, sigma, rah)`` with EDM's scalings (Table 1, "Ours")."""
+
+    kind = "edm"
 
     def preconditioning(self, sigma: torch.Tensor):
         sd = self.config.sigma_data
@@ -75,13 +95,6 @@ class EDMDenoiser(nn.Module):
         c_in = 1.0 / (sigma**2 + sd**2).sqrt()
         c_noise = sigma.log() / 4.0
         return c_skip, c_out, c_in, c_noise
-
-    def forward(self, x: torch.Tensor, sigma, rah: torch.Tensor) -> torch.Tensor:
-        sigma = _as_batch(sigma, x)
-        c_skip, c_out, c_in, c_noise = self.preconditioning(sigma)
-        view = (-1, 1, 1, 1)
-        f = self.net(torch.cat([c_in.reshape(view) * x, rah], dim=1), c_noise)
-        return c_skip.reshape(view) * x + c_out.reshape(view) * f
 
 
 def edm_loss(
@@ -100,7 +113,8 @@ def edm_loss(
     ``lambda = (sigma^2 + sd^2) / (sigma sd)^2``. With ``perceptual`` (LPIPS) the loss is
     ``mse_weight * MSE + perceptual_weight * LPIPS(D, bev)``, else the weighted MSE alone.
     Noise is drawn for the global batch from ``generator`` and ``rank_slice`` picks this process's
-    samples, so data-parallel runs see the same noise as a single process.
+    samples, so data-parallel runs see the same noise as a single process. ``parts`` are detached
+    tensors (no device synchronisation); the caller turns them into numbers when it logs.
     """
     cfg = unwrap(denoiser).config
     global_shape = (bev.shape[0] * _slice_factor(rank_slice),) + tuple(bev.shape[1:])
@@ -110,11 +124,11 @@ def edm_loss(
     denoised = denoiser(bev + sigma.reshape(-1, 1, 1, 1) * noise, sigma, rah)
     weight = (sigma**2 + cfg.sigma_data**2) / (sigma * cfg.sigma_data) ** 2
     mse = (weight * ((denoised - bev) ** 2).mean(dim=(1, 2, 3))).mean()
-    parts = {"mse": float(mse.detach())}
+    parts = {"mse": mse.detach()}
     if perceptual is None:
         return mse, parts
     lp = perceptual(denoised, bev).mean()
-    parts["lpips"] = float(lp.detach())
+    parts["lpips"] = lp.detach()
     return mse_weight * mse + perceptual_weight * lp, parts
 
 

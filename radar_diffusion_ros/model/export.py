@@ -20,10 +20,10 @@ from torch import nn
 
 from ..grid import PolarGrid
 from . import sampling
+from .checkpoint import build_model, git_revision, load_checkpoint
 from .consistency import ConsistencyFunction
 from .edm import EDMDenoiser
 from .runner import INPUT_NAMES, METADATA_FORMAT, METADATA_KEY, OUTPUT_NAME
-from .training import build_model, git_revision, load_checkpoint
 
 DEFAULT_OPSET = 17
 PARITY_TOLERANCE = 1e-3

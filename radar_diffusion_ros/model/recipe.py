@@ -18,10 +18,12 @@ from pathlib import Path
 
 import torch
 
+from .checkpoint import dataset_identity, load_checkpoint
 from .consistency import ConsistencyFunction, consistency_distillation_loss
 from .edm import DiffusionConfig, EDMDenoiser, edm_loss
 from .lpips import file_sha256
-from .training import TrainConfig, TrainingError, dataset_identity, load_checkpoint, train
+from .train_config import TrainConfig, TrainingError
+from .training import train
 from .unet import UNet, preset_config
 
 

@@ -1,0 +1,91 @@
+"""Settings of a training run (EDM teacher or consistency distillation) and their validation."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+MODES = ("edm", "cd")
+# Settings that may change when a run is resumed; every other one must match the checkpoint.
+RESUMABLE_CHANGES = {
+    "steps",
+    "checkpoint_every",
+    "log_every",
+    "threads",
+    "device",
+    "out",
+    "dataset",
+    "restart",
+    "preview",
+}
+
+
+class TrainingError(RuntimeError):
+    """A training run that cannot start or continue (bad data, incompatible checkpoint, ...)."""
+
+
+@dataclass
+class TrainConfig:
+    mode: str
+    dataset: str
+    out: str
+    preset: str = "small"
+    history_frames: int = 1
+    steps: int = 10_000
+    batch_size: int = 16
+    lr: float = 1e-5
+    ema_decay: float = 0.999
+    seed: int = 0
+    checkpoint_every: int = 500
+    log_every: int = 10
+    lpips_weights: str | None = None
+    mse_weight: float = 0.8
+    lpips_weight: float = 0.2
+    flip: bool = True
+    grad_clip: float = 0.0
+    threads: int = 0
+    device: str = "auto"
+    restart: bool = False
+    preview: bool = True
+    # Consistency distillation only.
+    teacher: str | None = None
+    num_scales: int = 40
+    target_ema: float = 0.95
+    distance: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise TrainingError(f"mode must be one of {MODES}, got {self.mode!r}")
+        for name in ("steps", "batch_size", "checkpoint_every", "log_every", "history_frames"):
+            if getattr(self, name) < 1:
+                raise TrainingError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise TrainingError(f"lr must be a positive number, got {self.lr}")
+        for name in ("ema_decay", "target_ema"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise TrainingError(f"{name} must be in [0, 1), got {getattr(self, name)}")
+        if self.mode == "cd":
+            if not self.teacher:
+                raise TrainingError("consistency distillation needs a teacher checkpoint (--teacher)")
+            if self.num_scales < 2:
+                raise TrainingError(f"num_scales must be >= 2, got {self.num_scales}")
+            if self.distance not in ("auto", "l2", "lpips"):
+                raise TrainingError(f"distance must be auto, l2 or lpips, got {self.distance!r}")
+            if self.distance == "lpips" and not self.lpips_weights:
+                raise TrainingError("distance 'lpips' needs the LPIPS weight file (--lpips-weights)")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> TrainConfig:
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in values.items() if k in names})
+
+    def differences(self, other: TrainConfig) -> list[str]:
+        """The settings that differ from ``other`` and may not change on resume, as ``name (old -> new)``."""
+        return [
+            f"{f.name} ({getattr(other, f.name)!r} -> {getattr(self, f.name)!r})"
+            for f in fields(TrainConfig)
+            if f.name not in RESUMABLE_CHANGES and getattr(other, f.name) != getattr(self, f.name)
+        ]
