@@ -356,6 +356,8 @@ def test_two_process_gloo_ddp_matches_a_single_process(workdir, tmp_path):
         "1",
         "--device",
         "cpu",
+        "--precision",
+        "fp32",
         "--no-progress",
         "--no-preview",
         "--no-flip",

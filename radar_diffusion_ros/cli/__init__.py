@@ -59,6 +59,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "export": ("radar_diffusion_ros.cli.export", "training checkpoint -> ONNX model with the node's metadata"),
     "train-default": ("radar_diffusion_ros.cli.train_default", "teacher, distillation and export of the default model"),
     "benchmark-model": ("radar_diffusion_ros.cli.benchmark_model", "time one model inference: onnxruntime vs torch"),
+    "benchmark-train": (
+        "radar_diffusion_ros.cli.benchmark_train",
+        "training steps/s, fp32 vs bf16 autocast, small and paper presets, side by side",
+    ),
     "simulate": (
         "radar_diffusion_ros.cli.simulate",
         "simulate ColoRadar-like radar/LiDAR sequences: a training dataset, ROS 1/2 bags or export folders",

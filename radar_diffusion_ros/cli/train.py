@@ -13,6 +13,17 @@ import argparse
 from . import CliError
 
 
+def add_precision_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--precision",
+        choices=("auto", "fp32", "bf16", "fp16"),
+        default="auto",
+        help="autocast of forward and loss (weights, EMA and checkpoints stay fp32); auto (default): bf16 where "
+        "the CPU (AVX512-BF16/AMX) or GPU has it, fp16 with gradient scaling on a CUDA GPU without, else fp32; "
+        "a run may resume in another precision",
+    )
+
+
 def add_common_arguments(parser: argparse.ArgumentParser, mode: str) -> None:
     parser.add_argument("--dataset", required=True, help="prepared dataset directory (with dataset.json)")
     parser.add_argument("--out", required=True, help="output directory (checkpoint.pt, log.csv, loss.png, preview.png)")
@@ -40,6 +51,7 @@ def add_common_arguments(parser: argparse.ArgumentParser, mode: str) -> None:
     parser.add_argument("--grad-clip", type=float, default=0.0, help="clip the gradient norm (0 = off)")
     parser.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0 = torch default)")
     parser.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    add_precision_argument(parser)
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint in --out and start over")
     parser.add_argument("--no-preview", action="store_true", help="do not write preview.png at the end")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
@@ -74,6 +86,7 @@ def config_from_args(args: argparse.Namespace, mode: str, **extra):
         grad_clip=args.grad_clip,
         threads=args.threads,
         device=args.device,
+        precision=args.precision,
         restart=args.restart,
         preview=not args.no_preview,
     )

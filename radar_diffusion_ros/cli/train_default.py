@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
+from .train import add_precision_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=d.seed)
     parser.add_argument("--threads", type=int, default=d.threads, help="torch threads (0 = torch default)")
     parser.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every)
+    add_precision_argument(parser)
     parser.add_argument("--no-tune-threshold", action="store_true", help="keep the paper's threshold 64/255")
     parser.add_argument("--no-progress", action="store_true")
 
@@ -79,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
         threads=args.threads,
         checkpoint_every=args.checkpoint_every,
         tune_threshold=not args.no_tune_threshold,
+        precision=args.precision,
     )
     try:
         summary = run_recipe(recipe, progress=not args.no_progress)

@@ -186,6 +186,7 @@ def export_checkpoint(
         "flip": config["flip"],
         "loss": checkpoint["loss_used"],
         "elapsed_s": round(float(checkpoint.get("elapsed_s", 0.0)), 1),
+        "precision": checkpoint.get("precision", "fp32"),
         "source_revision": checkpoint.get("source_revision", "unknown"),
     }
     extra = {

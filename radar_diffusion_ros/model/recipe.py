@@ -18,13 +18,11 @@ from pathlib import Path
 
 import torch
 
+from .benchmark_train import time_training_steps
 from .checkpoint import dataset_identity, load_checkpoint
-from .consistency import ConsistencyFunction, consistency_distillation_loss
-from .edm import DiffusionConfig, EDMDenoiser, edm_loss
 from .lpips import file_sha256
 from .train_config import TrainConfig, TrainingError
 from .training import train
-from .unet import UNet, preset_config
 
 
 @dataclass
@@ -45,13 +43,16 @@ class Recipe:
     threads: int = 0
     checkpoint_every: int = 250
     tune_threshold: bool = True
+    precision: str = "auto"
+    preset: str = "small"
+    device: str = "auto"
 
     def teacher_config(self) -> TrainConfig:
         return TrainConfig(
             mode="edm",
             dataset=self.dataset,
             out=str(Path(self.out) / "teacher"),
-            preset="small",
+            preset=self.preset,
             history_frames=self.history_frames,
             steps=self.teacher_steps,
             batch_size=self.batch_size,
@@ -61,6 +62,8 @@ class Recipe:
             checkpoint_every=self.checkpoint_every,
             lpips_weights=self.lpips_weights,
             threads=self.threads,
+            precision=self.precision,
+            device=self.device,
         )
 
     def student_config(self) -> TrainConfig:
@@ -68,7 +71,7 @@ class Recipe:
             mode="cd",
             dataset=self.dataset,
             out=str(Path(self.out) / "student"),
-            preset="small",
+            preset=self.preset,
             history_frames=self.history_frames,
             steps=self.distill_steps,
             batch_size=self.batch_size,
@@ -78,6 +81,8 @@ class Recipe:
             checkpoint_every=self.checkpoint_every,
             lpips_weights=self.lpips_weights,
             threads=self.threads,
+            precision=self.precision,
+            device=self.device,
             teacher=str(Path(self.out) / "teacher" / "checkpoint.pt"),
             num_scales=self.num_scales,
             target_ema=self.target_ema,
@@ -85,38 +90,27 @@ class Recipe:
 
 
 def estimate_seconds(recipe: Recipe, shape: tuple[int, int], probes: int = 2) -> dict:
-    """Seconds per EDM and CD step of the small preset at this batch and image size, measured here."""
+    """Seconds per EDM and CD step of the recipe's preset, batch, image size and precision, measured here."""
     if recipe.threads:
         torch.set_num_threads(recipe.threads)
-    h, w = shape
-    b = recipe.batch_size
-    net = UNet(preset_config("small", history_frames=recipe.history_frames, image_size=h))
-    teacher = EDMDenoiser(net, DiffusionConfig())
-    student = ConsistencyFunction(UNet(net.config), DiffusionConfig())
-    target = ConsistencyFunction(UNet(net.config), DiffusionConfig()).requires_grad_(False)
-    bev = torch.zeros(b, 1, h, w) - 1.0
-    rah = torch.zeros(b, recipe.history_frames, h, w)
-    g = torch.Generator().manual_seed(0)
-    timings = {}
-    for name, loss_fn, params in (
-        ("edm", lambda: edm_loss(teacher, bev, rah, g)[0], teacher.parameters()),
-        (
-            "cd",
-            lambda: consistency_distillation_loss(student, target, teacher, bev, rah, g, recipe.num_scales)[0],
-            student.parameters(),
-        ),
-    ):
-        optimizer = torch.optim.RAdam(params, lr=1e-6, foreach=True)
-        seconds = []
-        for _ in range(probes + 1):
-            start = time.perf_counter()
-            loss = loss_fn()
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            seconds.append(time.perf_counter() - start)
-        timings[name] = min(seconds[1:])
-    return timings
+    device = torch.device("cuda" if recipe.device != "cpu" and torch.cuda.is_available() else "cpu")
+    return {
+        mode: min(
+            time_training_steps(
+                recipe.preset,
+                recipe.batch_size,
+                shape,
+                recipe.precision,
+                device,
+                steps=probes,
+                warmup=1,
+                mode=mode,
+                history_frames=recipe.history_frames,
+                num_scales=recipe.num_scales,
+            )
+        )
+        for mode in ("edm", "cd")
+    }
 
 
 def _remaining(config: TrainConfig) -> int:
@@ -141,7 +135,8 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
     left_teacher, left_student = _remaining(teacher_cfg), _remaining(student_cfg)
     eta_s = left_teacher * per_step["edm"] * 1.05 + left_student * per_step["cd"] * 1.05
     log(
-        f"default model recipe: {identity['frames']} training frames of {shape[0]}x{shape[1]}, batch {recipe.batch_size}; "
+        f"default model recipe: {identity['frames']} training frames of {shape[0]}x{shape[1]}, batch {recipe.batch_size}, "
+        f"precision {recipe.precision}; "
         f"teacher {left_teacher} of {recipe.teacher_steps} steps left (~{per_step['edm']:.2f} s/step), "
         f"distillation {left_student} of {recipe.distill_steps} left (~{per_step['cd']:.2f} s/step); "
         f"estimated time on this machine: {eta_s / 3600:.1f} h"

@@ -6,6 +6,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 MODES = ("edm", "cd")
+PRECISIONS = ("auto", "fp32", "bf16", "fp16")
 # Settings that may change when a run is resumed; every other one must match the checkpoint.
 RESUMABLE_CHANGES = {
     "steps",
@@ -17,6 +18,7 @@ RESUMABLE_CHANGES = {
     "dataset",
     "restart",
     "preview",
+    "precision",
 }
 
 
@@ -45,6 +47,8 @@ class TrainConfig:
     grad_clip: float = 0.0
     threads: int = 0
     device: str = "auto"
+    # auto: bf16 where the device has it, fp16 on a CUDA GPU without it, else fp32 (model/precision.py).
+    precision: str = "auto"
     restart: bool = False
     preview: bool = True
     # Consistency distillation only.
@@ -61,6 +65,8 @@ class TrainConfig:
                 raise TrainingError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise TrainingError(f"lr must be a positive number, got {self.lr}")
+        if self.precision not in PRECISIONS:
+            raise TrainingError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
         for name in ("ema_decay", "target_ema"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise TrainingError(f"{name} must be in [0, 1), got {getattr(self, name)}")

@@ -35,6 +35,7 @@ from .consistency import ConsistencyFunction
 from .distributed import DistInfo, init_distributed
 from .edm import EDMDenoiser, bev_to_model, rah_to_model
 from .lpips import LPIPSError, load_lpips
+from .precision import MixedPrecision, describe_precision, resolve_precision
 from .train_config import TrainConfig, TrainingError
 from .training_plots import plot_loss, write_preview
 from .unet import count_parameters
@@ -109,6 +110,8 @@ class Trainer:
                 f"batch_size {config.batch_size} is not a multiple of the {self.dist.world_size} processes"
             )
         self.local_batch = config.batch_size // self.dist.world_size
+        self.precision = resolve_precision(config.precision, self.dist.device)
+        self.mixed = MixedPrecision(self.precision, self.dist.device)
         self.out = Path(config.out)
         self.checkpoint_path = self.out / "checkpoint.pt"
         self.log_path = self.out / "log.csv"
@@ -199,6 +202,8 @@ class Trainer:
             "teacher": self.teacher_info,
             "parameters": count_parameters(self.net),
             "elapsed_s": self.elapsed_s,
+            "precision": self.precision,
+            "grad_scaler": self.mixed.state_dict(),
             "source_revision": self.revision,
             "saved": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
             **self._extra_state(),
@@ -232,6 +237,9 @@ class Trainer:
             self.ema.net.load_state_dict(checkpoint["ema"])
             self._load_extra_state(checkpoint)
             self.optimizer.load_state_dict(checkpoint["optimizer"])
+            if checkpoint.get("precision", "fp32") == self.precision:
+                self.mixed.load_state_dict(checkpoint.get("grad_scaler", {}))
+            self.resumed_precision = checkpoint.get("precision", "fp32")
             restore_rng_states(checkpoint["rng"])
             self.step = int(checkpoint["step"])
             self.elapsed_s = float(checkpoint.get("elapsed_s", 0.0))
@@ -256,6 +264,7 @@ class Trainer:
             "dataset": {k: self.dataset_info[k] for k in ("path", "sha256", "frames")},
             "teacher": self.teacher_info,
             "world_size": self.dist.world_size,
+            "precision": self.precision,
             "source_revision": self.revision,
         }
 
@@ -301,13 +310,20 @@ class Trainer:
         if self.dist.is_main and not self.log_path.exists():
             with open(self.log_path, "w") as stream:
                 stream.write(f"# loss: {self.loss_used}\n")
-                stream.write("step,epoch,loss," + ",".join(self._part_names()) + ",lr,images_per_s,elapsed_s\n")
+                stream.write(
+                    "step,epoch,loss," + ",".join(self._part_names()) + ",lr,images_per_s,elapsed_s,precision\n"
+                )
         if self.dist.is_main:
             print(
                 f"radar-diffusion {self.command}: {cfg.preset} U-Net, "
                 f"{count_parameters(self.net) / 1e6:.2f} M parameters, {self.dataset_info['frames']} training frames, "
-                f"global batch {cfg.batch_size} on {self.dist.world_size} process(es) ({self.dist.device}), loss: {self.loss_used}"
-                + (f", resuming at step {self.step}" if self.resumed else ""),
+                f"global batch {cfg.batch_size} on {self.dist.world_size} process(es) ({self.dist.device}), "
+                f"precision {describe_precision(self.precision, self.dist.device)}, loss: {self.loss_used}"
+                + (
+                    f", resuming at step {self.step} (checkpoint written in {self.resumed_precision})"
+                    if self.resumed
+                    else ""
+                ),
                 flush=True,
             )
         bar = tqdm(total=cfg.steps, initial=self.step, disable=not self.progress, unit="step", dynamic_ncols=True)
@@ -325,12 +341,14 @@ class Trainer:
                 rah, bev = self._batch(picked)
                 generator = step_generator(cfg.seed, self.step)
                 self.train_model.train()
-                loss, parts = self._loss(rah, bev, generator)
+                with self.mixed.autocast():
+                    loss, parts = self._loss(rah, bev, generator)
                 self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
+                self.mixed.backward(loss)
                 if cfg.grad_clip > 0:
+                    self.mixed.unscale(self.optimizer)
                     nn.utils.clip_grad_norm_(self.net.parameters(), cfg.grad_clip)
-                self.optimizer.step()
+                self.mixed.step(self.optimizer)
                 self._after_optimizer_step()
                 self.step += 1
                 self.elapsed_s += time.perf_counter() - t0
@@ -369,6 +387,7 @@ class Trainer:
             "checkpoint": str(self.checkpoint_path),
             "loss_used": self.loss_used,
             "elapsed_s": self.elapsed_s,
+            "precision": self.precision,
         }
 
     def _title(self) -> str:
@@ -383,7 +402,7 @@ class Trainer:
             return loss
         rate = window.count * self.config.batch_size / max(time.perf_counter() - window.start, 1e-9)
         row = [self.step, self.step // self.batches_per_epoch, f"{loss:.6g}"] + [f"{p:.6g}" for p in parts]
-        row += [f"{self.config.lr:g}", f"{rate:.2f}", f"{self.elapsed_s:.1f}"]
+        row += [f"{self.config.lr:g}", f"{rate:.2f}", f"{self.elapsed_s:.1f}", self.precision]
         with open(self.log_path, "a") as stream:
             stream.write(",".join(str(v) for v in row) + "\n")
         return loss
