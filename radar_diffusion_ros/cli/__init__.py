@@ -58,6 +58,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "distill": ("radar_diffusion_ros.cli.distill", "distil an EDM teacher into a one-step consistency model"),
     "export": ("radar_diffusion_ros.cli.export", "training checkpoint -> ONNX model with the node's metadata"),
     "train-default": ("radar_diffusion_ros.cli.train_default", "teacher, distillation and export of the default model"),
+    "gpu-recipe": (
+        "radar_diffusion_ros.cli.gpu_recipe",
+        "simulate, train, distil, export, evaluate and card the default model on a CUDA machine in 9 minutes",
+    ),
     "benchmark-model": ("radar_diffusion_ros.cli.benchmark_model", "time one model inference: onnxruntime vs torch"),
     "benchmark-train": (
         "radar_diffusion_ros.cli.benchmark_train",

@@ -31,7 +31,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--command-line", default="", help="the commands that made the run, for the card")
     parser.add_argument("--hours", type=float, help="wall-clock hours of the training (default: from the run's logs)")
-    parser.add_argument("--teacher-steps", type=int, default=18)
+    parser.add_argument(
+        "--teacher-steps",
+        type=int,
+        default=40,
+        help="Heun steps of the teacher in the spot check (default 40, the reference's)",
+    )
+    parser.add_argument("--hardware", help="the training hardware, for the card (default: this CPU, 2 cores, no GPU)")
 
 
 def _fmt(value, digits=3) -> str:
@@ -146,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
         f"| teacher | EDM, {recipe['recipe']['teacher_steps']} steps, batch {recipe['recipe']['batch_size']}, RAdam lr {recipe['recipe']['teacher_lr']}, EMA {recipe['recipe']['ema_decay']} |",
         f"| distillation | consistency distillation, N = {recipe['recipe']['num_scales']}, Heun teacher step, target EMA {recipe['recipe']['target_ema']}, {recipe['recipe']['distill_steps']} steps, lr {recipe['recipe']['distill_lr']}, L2 distance |",
         f"| loss used | {md.loss or md.training.get('loss_used', 'see metadata')} (no LPIPS weights available here; see docs/model.md) |",
-        f"| hardware and time | {platform.machine()} CPU, 2 cores, no GPU; {hours:.1f} h wall clock for training (teacher + distillation) |",
+        f"| hardware and time | {args.hardware or platform.machine() + ' CPU, 2 cores, no GPU'}; {hours:.1f} h wall clock for training (teacher + distillation) |",
         f"| source revision | {md.source_revision} |",
         "",
         "## How it was made",

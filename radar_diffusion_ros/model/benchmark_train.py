@@ -140,6 +140,6 @@ def format_table(result: dict) -> str:
     for r in result["rows"]:
         lines.append(
             f"| {r['preset']} | {r['parameters'] / 1e6:.2f} M | {r['batch_size']} | {r['precision']} | {r['mean_s']:.3f} | "
-            f"{r['min_s']:.3f} - {r['max_s']:.3f} | {r['steps_per_s']:.2f} | {r['images_per_s']:.1f} | {r['speed_up']:.2f} x |"
+            f"{r['min_s']:.3f} - {r['max_s']:.3f} | {r['steps_per_s']:.3g} | {r['images_per_s']:.3g} | {r['speed_up']:.2f} x |"
         )
     return "\n".join(lines)

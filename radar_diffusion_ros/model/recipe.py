@@ -46,6 +46,7 @@ class Recipe:
     precision: str = "auto"
     preset: str = "small"
     device: str = "auto"
+    threshold_frames: int = 200  # training frames for the consistency model's threshold (the teacher: 24)
 
     def teacher_config(self) -> TrainConfig:
         return TrainConfig(
@@ -123,7 +124,8 @@ def _remaining(config: TrainConfig) -> int:
         return config.steps
 
 
-def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
+def run_recipe(recipe: Recipe, progress: bool = True, log=print, per_step: dict | None = None) -> dict:
+    """Teacher, distillation, export and threshold tuning; ``per_step`` (s per EDM / CD step) skips the timing."""
     from .export import export_checkpoint
 
     out = Path(recipe.out)
@@ -131,7 +133,7 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
     identity = dataset_identity(recipe.dataset)
     teacher_cfg, student_cfg = recipe.teacher_config(), recipe.student_config()
     shape = (identity["grid"]["num_range_bins"], identity["grid"]["num_azimuth_bins"])
-    per_step = estimate_seconds(recipe, shape)
+    per_step = per_step or estimate_seconds(recipe, shape)
     left_teacher, left_student = _remaining(teacher_cfg), _remaining(student_cfg)
     eta_s = left_teacher * per_step["edm"] * 1.05 + left_student * per_step["cd"] * 1.05
     log(
@@ -164,9 +166,11 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
         from .threshold import tune_threshold
 
         threads = recipe.threads or torch.get_num_threads()
-        tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=200, threads=threads)
+        tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=recipe.threshold_frames, threads=threads)
         cd_meta = export_checkpoint(student_ckpt, cd_path, threshold=tuning["consistency"]["threshold"])
-        tuning["edm"] = tune_threshold(edm_path, recipe.dataset, frames=24, threads=threads)
+        tuning["edm"] = tune_threshold(
+            edm_path, recipe.dataset, frames=min(24, recipe.threshold_frames), threads=threads
+        )
         edm_meta = export_checkpoint(teacher_ckpt, edm_path, threshold=tuning["edm"]["threshold"])
     summary = {
         "recipe": asdict(recipe),
