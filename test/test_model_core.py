@@ -140,7 +140,7 @@ def test_heun_sampler_solves_the_probability_flow_ode():
             calls.append(sigma)
             return GaussianDenoiser(mu, s)(x, sigma)
 
-        out = sampling.heun_sample(denoise, x_t, num_steps)
+        out = sampling.heun_sample(denoise, x_t, num_steps, denoised_range=None)  # Gaussian data: unbounded
         assert len(calls) == 2 * num_steps - 1
         assert calls[0] == 80.0 and calls[-1] == pytest.approx(0.002)
         errors[num_steps] = float((out - exact).abs().max())

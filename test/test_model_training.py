@@ -358,6 +358,8 @@ def test_two_process_gloo_ddp_matches_a_single_process(workdir, tmp_path):
         "cpu",
         "--precision",
         "fp32",
+        "--dropout",
+        "0",
         "--no-progress",
         "--no-preview",
         "--no-flip",

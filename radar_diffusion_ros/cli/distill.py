@@ -22,6 +22,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--target-ema", type=float, default=0.95, help="EMA rate mu of the target network (default 0.95)"
     )
     parser.add_argument(
+        "--dropout", type=float, default=None, help="dropout of the student (default 0, the reference's)"
+    )
+    parser.add_argument(
+        "--no-clamp-teacher",
+        action="store_true",
+        help="do not clamp the teacher's denoised estimates to the data range in its Heun step",
+    )
+    parser.add_argument(
         "--distance", choices=("auto", "l2", "lpips"), default="auto", help="consistency distance (default auto)"
     )
 
@@ -45,5 +53,7 @@ def run(args: argparse.Namespace) -> int:
         num_scales=args.num_scales,
         target_ema=args.target_ema,
         distance=args.distance,
+        dropout=args.dropout,
+        clamp_teacher=not args.no_clamp_teacher,
     )
     return run_training(config, not args.no_progress)

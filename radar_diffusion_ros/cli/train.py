@@ -61,6 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", choices=("small", "paper"), default="small", help="U-Net preset (default small)")
     add_common_arguments(parser, "edm")
     parser.add_argument(
+        "--dropout",
+        type=float,
+        default=None,
+        help="dropout in the U-Net's residual blocks (default 0.1, the reference's)",
+    )
+    parser.add_argument(
         "--mse-weight", type=float, default=0.8, help="weight of the MSE term when LPIPS is used (default 0.8)"
     )
     parser.add_argument("--lpips-weight", type=float, default=0.2, help="weight of the LPIPS term (default 0.2)")
@@ -110,6 +116,11 @@ def run_training(config, progress: bool) -> int:
 
 def run(args: argparse.Namespace) -> int:
     config = config_from_args(
-        args, "edm", preset=args.preset, mse_weight=args.mse_weight, lpips_weight=args.lpips_weight
+        args,
+        "edm",
+        preset=args.preset,
+        mse_weight=args.mse_weight,
+        lpips_weight=args.lpips_weight,
+        dropout=args.dropout,
     )
     return run_training(config, not args.no_progress)

@@ -46,6 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"decay of the exported EMA weights (default {d.ema_decay})",
     )
     parser.add_argument(
+        "--teacher-dropout",
+        type=float,
+        default=d.teacher_dropout,
+        help=f"dropout of the EDM teacher (default {d.teacher_dropout})",
+    )
+    parser.add_argument(
         "--num-scales", type=int, default=d.num_scales, help=f"Karras discretisation N (default {d.num_scales})"
     )
     parser.add_argument(
@@ -75,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
         distill_steps=args.distill_steps,
         distill_lr=args.distill_lr,
         ema_decay=args.ema_decay,
+        teacher_dropout=args.teacher_dropout,
         num_scales=args.num_scales,
         lpips_weights=args.lpips_weights,
         seed=args.seed,

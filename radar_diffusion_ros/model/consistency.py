@@ -31,14 +31,22 @@ class ConsistencyFunction(PreconditionedModel):
 
 @torch.no_grad()
 def heun_teacher_step(
-    teacher: EDMDenoiser, x: torch.Tensor, sigma: torch.Tensor, sigma_next: torch.Tensor, rah: torch.Tensor
+    teacher: EDMDenoiser,
+    x: torch.Tensor,
+    sigma: torch.Tensor,
+    sigma_next: torch.Tensor,
+    rah: torch.Tensor,
+    denoised_range: tuple[float, float] | None = None,
 ) -> torch.Tensor:
-    """One Heun step of the probability-flow ODE ``dx/ds = (x - D(x, s)) / s`` from ``sigma`` to ``sigma_next`` (> 0)."""
+    """One Heun step of the probability-flow ODE ``dx/ds = (x - D(x, s)) / s`` from ``sigma`` to ``sigma_next`` (> 0).
+
+    With ``denoised_range`` the teacher's estimates ``D`` are clamped to it, as in the sampler.
+    """
     view = (-1, 1, 1, 1)
     s, s_next = sigma.reshape(view), sigma_next.reshape(view)
-    d = (x - teacher(x, sigma, rah)) / s
+    d = (x - sampling.clamp_denoised(teacher(x, sigma, rah), denoised_range)) / s
     x_euler = x + (s_next - s) * d
-    d_next = (x_euler - teacher(x_euler, sigma_next, rah)) / s_next
+    d_next = (x_euler - sampling.clamp_denoised(teacher(x_euler, sigma_next, rah), denoised_range)) / s_next
     return x + (s_next - s) * (0.5 * d + 0.5 * d_next)
 
 
@@ -52,11 +60,13 @@ def consistency_distillation_loss(
     num_scales: int = 40,
     distance: Callable | None = None,
     rank_slice: slice = slice(None),
+    clamp_teacher: bool = True,
 ) -> tuple[torch.Tensor, dict]:
     """``d(f_theta(x_{n+1}, s_{n+1}), f_target(x_hat_n, s_n))`` with ``x_hat_n`` one teacher Heun step back.
 
     ``n`` is uniform on 1..N-1 over the ascending Karras grid of ``num_scales`` levels; ``distance``
     maps two model-scale batches to per-sample distances (default: mean squared error, "L2").
+    ``clamp_teacher``: the teacher's denoised estimates are clamped to the data range in that step.
     """
     cfg = unwrap(student).config
     sigmas = torch.as_tensor(
@@ -68,7 +78,9 @@ def consistency_distillation_loss(
     noise = torch.randn(global_shape, generator=generator)[rank_slice].to(bev.device)
     sigma_next, sigma = sigmas[n + 1].to(bev.device), sigmas[n].to(bev.device)
     x_next = bev + sigma_next.reshape(-1, 1, 1, 1) * noise
-    x_hat = heun_teacher_step(teacher, x_next, sigma_next, sigma, rah)
+    x_hat = heun_teacher_step(
+        teacher, x_next, sigma_next, sigma, rah, sampling.DENOISED_RANGE if clamp_teacher else None
+    )
     with torch.no_grad():
         target_out = target(x_hat, sigma, rah)
     out = student(x_next, sigma_next, rah)

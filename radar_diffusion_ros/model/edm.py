@@ -138,10 +138,25 @@ def _slice_factor(rank_slice: slice) -> int:
 
 @torch.no_grad()
 def edm_sample(
-    denoiser: EDMDenoiser, rah: torch.Tensor, num_steps: int = 40, generator: torch.Generator | None = None
+    denoiser: EDMDenoiser,
+    rah: torch.Tensor,
+    num_steps: int = 40,
+    generator: torch.Generator | None = None,
+    clamp: bool = True,
 ) -> torch.Tensor:
-    """Heun sampling (EDM Algorithm 1, deterministic) conditioned on model-scale ``rah``; model-scale BEV."""
+    """Heun sampling (EDM Algorithm 1, deterministic) conditioned on model-scale ``rah``; model-scale BEV.
+
+    ``clamp``: every denoised estimate clipped to the data range (``sampling.DENOISED_RANGE``).
+    """
     cfg = denoiser.config
     shape = (rah.shape[0], 1) + tuple(rah.shape[2:])
     x = torch.randn(shape, generator=generator).to(rah.device) * cfg.sigma_max
-    return sampling.heun_sample(lambda y, s: denoiser(y, s, rah), x, num_steps, cfg.sigma_min, cfg.sigma_max, cfg.rho)
+    return sampling.heun_sample(
+        lambda y, s: denoiser(y, s, rah),
+        x,
+        num_steps,
+        cfg.sigma_min,
+        cfg.sigma_max,
+        cfg.rho,
+        sampling.DENOISED_RANGE if clamp else None,
+    )

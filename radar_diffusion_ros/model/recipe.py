@@ -36,6 +36,7 @@ class Recipe:
     distill_steps: int = 1500
     distill_lr: float = 2e-5
     ema_decay: float = 0.999
+    teacher_dropout: float = 0.1
     num_scales: int = 40
     target_ema: float = 0.95
     lpips_weights: str | None = None
@@ -56,6 +57,7 @@ class Recipe:
             preset=self.preset,
             history_frames=self.history_frames,
             steps=self.teacher_steps,
+            dropout=self.teacher_dropout,
             batch_size=self.batch_size,
             lr=self.teacher_lr,
             ema_decay=self.ema_decay,

@@ -19,6 +19,14 @@ RHO = 7.0
 BEV_NORMALIZATION = {"scale": 2.0, "offset": -1.0, "range": [0.0, 1.0]}
 RAH_NORMALIZATION = {"scale": 2.0, "offset": -1.0, "range": [0.0, 1.0]}
 DEFAULT_THRESHOLD = 64.0 / 255.0
+# The data range in model scale: a denoised estimate outside it is error only (the posterior mean of
+# data in [-1, 1] lies in [-1, 1]), so the samplers clamp it there at every step, as the reference does.
+DENOISED_RANGE = (BEV_NORMALIZATION["offset"], BEV_NORMALIZATION["offset"] + BEV_NORMALIZATION["scale"])
+
+
+def clamp_denoised(denoised, denoised_range: tuple[float, float] | None = DENOISED_RANGE):
+    """``denoised`` clipped to ``denoised_range`` (numpy array or torch tensor); ``None``: unchanged."""
+    return denoised if denoised_range is None else denoised.clip(*denoised_range)
 
 
 def karras_sigmas(num: int, sigma_min: float = SIGMA_MIN, sigma_max: float = SIGMA_MAX, rho: float = RHO) -> np.ndarray:
@@ -43,18 +51,27 @@ def consistency_discretisation(
     return karras_sigmas(num, sigma_min, sigma_max, rho)[::-1].copy()
 
 
-def heun_sample(denoise: Callable, x, num_steps: int, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, rho=RHO):
+def heun_sample(
+    denoise: Callable,
+    x,
+    num_steps: int,
+    sigma_min=SIGMA_MIN,
+    sigma_max=SIGMA_MAX,
+    rho=RHO,
+    denoised_range: tuple[float, float] | None = DENOISED_RANGE,
+):
     """EDM Algorithm 1, deterministic (S_churn = 0): ``num_steps`` Heun steps, ``2 num_steps - 1`` evaluations.
 
     ``x`` is the initial noise already scaled by ``sigma_max``; returns the sample at sigma = 0.
+    Every denoised estimate is clamped to ``denoised_range`` (``None``: the plain ODE).
     """
     sigmas = [float(s) for s in karras_sigmas(num_steps, sigma_min, sigma_max, rho)] + [0.0]
     for i in range(num_steps):
         t, t_next = sigmas[i], sigmas[i + 1]
-        d = (x - denoise(x, t)) / t
+        d = (x - clamp_denoised(denoise(x, t), denoised_range)) / t
         x_next = x + (t_next - t) * d
         if t_next > 0:
-            d_next = (x_next - denoise(x_next, t_next)) / t_next
+            d_next = (x_next - clamp_denoised(denoise(x_next, t_next), denoised_range)) / t_next
             x_next = x + (t_next - t) * (0.5 * d + 0.5 * d_next)
         x = x_next
     return x

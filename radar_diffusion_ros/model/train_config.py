@@ -7,6 +7,9 @@ from dataclasses import asdict, dataclass, fields
 
 MODES = ("edm", "cd")
 PRECISIONS = ("auto", "fp32", "bf16", "fp16")
+DEFAULT_DROPOUT = {"edm": 0.1, "cd": 0.0}
+# What runs saved before a setting existed used; their checkpoints lack it.
+LEGACY_VALUES = {"dropout": 0.0, "clamp_teacher": False, "precision": "fp32"}
 # Settings that may change when a run is resumed; every other one must match the checkpoint.
 RESUMABLE_CHANGES = {
     "steps",
@@ -51,11 +54,15 @@ class TrainConfig:
     precision: str = "auto"
     restart: bool = False
     preview: bool = True
+    # Dropout of the trained network; None: the reference's, 0.1 for the EDM teacher, 0 for the student.
+    dropout: float | None = None
     # Consistency distillation only.
     teacher: str | None = None
     num_scales: int = 40
     target_ema: float = 0.95
     distance: str = "auto"
+    # Clamp the teacher's denoised estimates to the data range in the distillation's Heun step.
+    clamp_teacher: bool = True
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -65,6 +72,10 @@ class TrainConfig:
                 raise TrainingError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise TrainingError(f"lr must be a positive number, got {self.lr}")
+        if self.dropout is None:
+            self.dropout = DEFAULT_DROPOUT[self.mode]
+        if not 0.0 <= self.dropout < 1.0:
+            raise TrainingError(f"dropout must be in [0, 1), got {self.dropout}")
         if self.precision not in PRECISIONS:
             raise TrainingError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
         for name in ("ema_decay", "target_ema"):
@@ -86,7 +97,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, values: dict) -> TrainConfig:
         names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in values.items() if k in names})
+        return cls(**{**LEGACY_VALUES, **{k: v for k, v in values.items() if k in names}})
 
     def differences(self, other: TrainConfig) -> list[str]:
         """The settings that differ from ``other`` and may not change on resume, as ``name (old -> new)``."""

@@ -41,7 +41,9 @@ class EDMTrainer(Trainer):
         cfg = self.config
         h, _ = self.grid.shape
         try:
-            self.net_config = preset_config(cfg.preset, history_frames=cfg.history_frames, image_size=h)
+            self.net_config = preset_config(
+                cfg.preset, history_frames=cfg.history_frames, image_size=h, dropout=cfg.dropout
+            )
         except ValueError as exc:
             raise TrainingError(str(exc)) from None
         self.diffusion = DiffusionConfig()
@@ -77,7 +79,8 @@ class CDTrainer(Trainer):
             raise TrainingError(
                 f"{cfg.teacher}: is a {teacher_ckpt['kind']} checkpoint, the teacher must be an EDM one"
             )
-        self.net_config = UNetConfig.from_dict(teacher_ckpt["net_config"])
+        # The student's dropout is its own (the reference: 0); the teacher samples in eval mode, without.
+        self.net_config = UNetConfig.from_dict({**teacher_ckpt["net_config"], "dropout": cfg.dropout})
         if self.net_config.history_frames != cfg.history_frames:
             raise TrainingError(
                 f"{cfg.teacher}: teacher uses {self.net_config.history_frames} RAH frames, --history is {cfg.history_frames}"
@@ -126,6 +129,7 @@ class CDTrainer(Trainer):
             self.config.num_scales,
             self.distance,
             rank_slice,
+            self.config.clamp_teacher,
         )
 
     def _after_optimizer_step(self) -> None:
