@@ -77,3 +77,16 @@ def test_teacher_trains_with_dropout_the_student_without_and_the_teacher_samples
     assert trainer.net_config.dropout == 0.0 and not trainer.teacher.training
     assert {m.p for m in trainer.teacher.modules() if isinstance(m, nn.Dropout)} == {0.1}
     assert {m.p for m in trainer.model.modules() if isinstance(m, nn.Dropout)} == {0.0}
+
+
+def test_multistep_consistency_sampling_renoises_the_clamped_estimate():
+    inputs = []
+
+    def f(x, sigma):
+        inputs.append(x)
+        return torch.full_like(x, 5.0)
+
+    x = torch.zeros(1, 1, 64, 64)
+    out = sampling.consistency_sample(f, x, 2, lambda: torch.zeros(1, 1, 64, 64))
+    assert float(inputs[1].mean()) == pytest.approx(1.0)  # clamp(5) re-noised with zero noise
+    assert float(out.max()) == 1.0

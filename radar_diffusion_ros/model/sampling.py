@@ -83,15 +83,25 @@ def multistep_sigmas(num_steps: int, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, r
 
 
 def consistency_sample(
-    consistency: Callable, x, num_steps: int, noise: Callable, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, rho=RHO
+    consistency: Callable,
+    x,
+    num_steps: int,
+    noise: Callable,
+    sigma_min=SIGMA_MIN,
+    sigma_max=SIGMA_MAX,
+    rho=RHO,
+    denoised_range: tuple[float, float] | None = DENOISED_RANGE,
 ):
     """Consistency-model sampling (Song et al. 2023, Algorithm 1).
 
     ``x`` is the initial noise scaled by ``sigma_max``; one step is ``f(x, sigma_max)``. Each further
     step re-noises the estimate to the next level tau with ``sqrt(tau^2 - sigma_min^2) * noise()``.
+    Every estimate is clamped to ``denoised_range`` (before it is re-noised), as in the Heun sampler.
     """
     sigmas = multistep_sigmas(num_steps, sigma_min, sigma_max, rho)
-    out = consistency(x, float(sigmas[0]))
+    out = clamp_denoised(consistency(x, float(sigmas[0])), denoised_range)
     for tau in sigmas[1:]:
-        out = consistency(out + float(np.sqrt(tau**2 - sigma_min**2)) * noise(), float(tau))
+        out = clamp_denoised(
+            consistency(out + float(np.sqrt(tau**2 - sigma_min**2)) * noise(), float(tau)), denoised_range
+        )
     return out
