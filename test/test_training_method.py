@@ -90,3 +90,20 @@ def test_multistep_consistency_sampling_renoises_the_clamped_estimate():
     out = sampling.consistency_sample(f, x, 2, lambda: torch.zeros(1, 1, 64, 64))
     assert float(inputs[1].mean()) == pytest.approx(1.0)  # clamp(5) re-noised with zero noise
     assert float(out.max()) == 1.0
+
+
+def test_exported_models_record_the_clamp_and_runners_follow_it(tmp_path):
+    from radar_diffusion_ros.grid import PolarGrid
+    from radar_diffusion_ros.model.edm import EDMDenoiser
+    from radar_diffusion_ros.model.export import build_metadata, export_model
+    from radar_diffusion_ros.model.runner import EDMRunner, _denoised_range
+    from radar_diffusion_ros.model.unet import UNet, preset_config
+
+    grid = PolarGrid(num_range_bins=16, num_azimuth_bins=16)
+    model = EDMDenoiser(UNet(preset_config("small", image_size=16))).eval()
+    export_model(model, tmp_path / "edm.onnx", build_metadata(model, grid), check=False)
+    runner = EDMRunner(tmp_path / "edm.onnx", expected_grid=grid)
+    assert runner.metadata.raw["denoised_range"] == [-1.0, 1.0]
+    assert _denoised_range(runner.metadata) == (-1.0, 1.0)
+    runner.metadata.raw.pop("denoised_range")  # as in a model exported before the clamp existed
+    assert _denoised_range(runner.metadata) is None

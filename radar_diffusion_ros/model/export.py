@@ -68,6 +68,8 @@ def build_metadata(model: EDMDenoiser | ConsistencyFunction, grid: PolarGrid, **
         "rho": diffusion.rho,
         "rah_normalization": dict(sampling.RAH_NORMALIZATION),
         "bev_normalization": dict(sampling.BEV_NORMALIZATION),
+        # The samplers clamp every denoised estimate to this range (runner.py; older models: no clamp).
+        "denoised_range": list(sampling.DENOISED_RANGE),
         "rah_params": {},
         "threshold": sampling.DEFAULT_THRESHOLD,
         "default_steps": 1 if kind == "consistency" else 40,

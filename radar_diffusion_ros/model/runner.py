@@ -311,8 +311,15 @@ class ConsistencyRunner(_OnnxBEVModel):
             md.sigma_min,
             md.sigma_max,
             md.rho,
+            _denoised_range(md),
         )
         return self._result(out, num_steps, started)
+
+
+def _denoised_range(md: ModelMetadata) -> tuple[float, float] | None:
+    """The per-step clamp of the denoised estimate the model was made for (none for models exported without one)."""
+    value = md.raw.get("denoised_range")
+    return (float(value[0]), float(value[1])) if value else None
 
 
 class EDMRunner(_OnnxBEVModel):
@@ -328,7 +335,13 @@ class EDMRunner(_OnnxBEVModel):
         md = self.metadata
         x = self._noise(num_samples) * np.float32(md.sigma_max)
         out = sampling.heun_sample(
-            lambda y, s: self._network(y, s, cond), x, num_steps, md.sigma_min, md.sigma_max, md.rho
+            lambda y, s: self._network(y, s, cond),
+            x,
+            num_steps,
+            md.sigma_min,
+            md.sigma_max,
+            md.rho,
+            _denoised_range(md),
         )
         return self._result(np.asarray(out, dtype=np.float32), num_steps, started)
 
