@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
+from .train import add_precision_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,6 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"decay of the exported EMA weights (default {d.ema_decay})",
     )
     parser.add_argument(
+        "--teacher-dropout",
+        type=float,
+        default=d.teacher_dropout,
+        help=f"dropout of the EDM teacher (default {d.teacher_dropout})",
+    )
+    parser.add_argument(
         "--num-scales", type=int, default=d.num_scales, help=f"Karras discretisation N (default {d.num_scales})"
     )
     parser.add_argument(
@@ -53,6 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=d.seed)
     parser.add_argument("--threads", type=int, default=d.threads, help="torch threads (0 = torch default)")
     parser.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every)
+    add_precision_argument(parser)
     parser.add_argument("--no-tune-threshold", action="store_true", help="keep the paper's threshold 64/255")
     parser.add_argument("--no-progress", action="store_true")
 
@@ -73,12 +81,14 @@ def run(args: argparse.Namespace) -> int:
         distill_steps=args.distill_steps,
         distill_lr=args.distill_lr,
         ema_decay=args.ema_decay,
+        teacher_dropout=args.teacher_dropout,
         num_scales=args.num_scales,
         lpips_weights=args.lpips_weights,
         seed=args.seed,
         threads=args.threads,
         checkpoint_every=args.checkpoint_every,
         tune_threshold=not args.no_tune_threshold,
+        precision=args.precision,
     )
     try:
         summary = run_recipe(recipe, progress=not args.no_progress)

@@ -21,10 +21,10 @@ from torch import nn
 from ..data.dataset import LEGACY_ARRAY_ORIENTATION
 from ..grid import PolarGrid
 from . import sampling
+from .checkpoint import build_model, git_revision, load_checkpoint
 from .consistency import ConsistencyFunction
 from .edm import EDMDenoiser
 from .runner import INPUT_NAMES, METADATA_FORMAT, METADATA_KEY, OUTPUT_NAME
-from .training import build_model, git_revision, load_checkpoint
 
 DEFAULT_OPSET = 17
 PARITY_TOLERANCE = 1e-3
@@ -69,6 +69,8 @@ def build_metadata(model: EDMDenoiser | ConsistencyFunction, grid: PolarGrid, **
         "rho": diffusion.rho,
         "rah_normalization": dict(sampling.RAH_NORMALIZATION),
         "bev_normalization": dict(sampling.BEV_NORMALIZATION),
+        # The samplers clamp every denoised estimate to this range (runner.py; older models: no clamp).
+        "denoised_range": list(sampling.DENOISED_RANGE),
         "rah_params": {},
         "threshold": sampling.DEFAULT_THRESHOLD,
         "default_steps": 1 if kind == "consistency" else 40,
@@ -187,6 +189,7 @@ def export_checkpoint(
         "flip": config["flip"],
         "loss": checkpoint["loss_used"],
         "elapsed_s": round(float(checkpoint.get("elapsed_s", 0.0)), 1),
+        "precision": checkpoint.get("precision", "fp32"),
         "source_revision": checkpoint.get("source_revision", "unknown"),
     }
     extra = {

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import torch
 
-from .consistency import ConsistencyFunction, consistency_distillation_loss
-from .edm import DiffusionConfig, EDMDenoiser, edm_loss
+from .benchmark_train import time_training_steps
+from .checkpoint import dataset_identity, load_checkpoint
 from .lpips import file_sha256
-from .training import TrainConfig, TrainingError, dataset_identity, load_checkpoint, train
-from .unet import UNet, preset_config
+from .train_config import TrainConfig, TrainingError
+from .training import train
 
 
 @dataclass
@@ -36,6 +36,7 @@ class Recipe:
     distill_steps: int = 1500
     distill_lr: float = 2e-5
     ema_decay: float = 0.999
+    teacher_dropout: float = 0.1
     num_scales: int = 40
     target_ema: float = 0.95
     lpips_weights: str | None = None
@@ -43,15 +44,20 @@ class Recipe:
     threads: int = 0
     checkpoint_every: int = 250
     tune_threshold: bool = True
+    precision: str = "auto"
+    preset: str = "small"
+    device: str = "auto"
+    threshold_frames: int = 200  # training frames for the consistency model's threshold (the teacher: 24)
 
     def teacher_config(self) -> TrainConfig:
         return TrainConfig(
             mode="edm",
             dataset=self.dataset,
             out=str(Path(self.out) / "teacher"),
-            preset="small",
+            preset=self.preset,
             history_frames=self.history_frames,
             steps=self.teacher_steps,
+            dropout=self.teacher_dropout,
             batch_size=self.batch_size,
             lr=self.teacher_lr,
             ema_decay=self.ema_decay,
@@ -59,6 +65,8 @@ class Recipe:
             checkpoint_every=self.checkpoint_every,
             lpips_weights=self.lpips_weights,
             threads=self.threads,
+            precision=self.precision,
+            device=self.device,
         )
 
     def student_config(self) -> TrainConfig:
@@ -66,7 +74,7 @@ class Recipe:
             mode="cd",
             dataset=self.dataset,
             out=str(Path(self.out) / "student"),
-            preset="small",
+            preset=self.preset,
             history_frames=self.history_frames,
             steps=self.distill_steps,
             batch_size=self.batch_size,
@@ -76,6 +84,8 @@ class Recipe:
             checkpoint_every=self.checkpoint_every,
             lpips_weights=self.lpips_weights,
             threads=self.threads,
+            precision=self.precision,
+            device=self.device,
             teacher=str(Path(self.out) / "teacher" / "checkpoint.pt"),
             num_scales=self.num_scales,
             target_ema=self.target_ema,
@@ -83,38 +93,27 @@ class Recipe:
 
 
 def estimate_seconds(recipe: Recipe, shape: tuple[int, int], probes: int = 2) -> dict:
-    """Seconds per EDM and CD step of the small preset at this batch and image size, measured here."""
+    """Seconds per EDM and CD step of the recipe's preset, batch, image size and precision, measured here."""
     if recipe.threads:
         torch.set_num_threads(recipe.threads)
-    h, w = shape
-    b = recipe.batch_size
-    net = UNet(preset_config("small", history_frames=recipe.history_frames, image_size=h))
-    teacher = EDMDenoiser(net, DiffusionConfig())
-    student = ConsistencyFunction(UNet(net.config), DiffusionConfig())
-    target = ConsistencyFunction(UNet(net.config), DiffusionConfig()).requires_grad_(False)
-    bev = torch.zeros(b, 1, h, w) - 1.0
-    rah = torch.zeros(b, recipe.history_frames, h, w)
-    g = torch.Generator().manual_seed(0)
-    timings = {}
-    for name, loss_fn, params in (
-        ("edm", lambda: edm_loss(teacher, bev, rah, g)[0], teacher.parameters()),
-        (
-            "cd",
-            lambda: consistency_distillation_loss(student, target, teacher, bev, rah, g, recipe.num_scales)[0],
-            student.parameters(),
-        ),
-    ):
-        optimizer = torch.optim.RAdam(params, lr=1e-6, foreach=True)
-        seconds = []
-        for _ in range(probes + 1):
-            start = time.perf_counter()
-            loss = loss_fn()
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            seconds.append(time.perf_counter() - start)
-        timings[name] = min(seconds[1:])
-    return timings
+    device = torch.device("cuda" if recipe.device != "cpu" and torch.cuda.is_available() else "cpu")
+    return {
+        mode: min(
+            time_training_steps(
+                recipe.preset,
+                recipe.batch_size,
+                shape,
+                recipe.precision,
+                device,
+                steps=probes,
+                warmup=1,
+                mode=mode,
+                history_frames=recipe.history_frames,
+                num_scales=recipe.num_scales,
+            )
+        )
+        for mode in ("edm", "cd")
+    }
 
 
 def _remaining(config: TrainConfig) -> int:
@@ -127,7 +126,8 @@ def _remaining(config: TrainConfig) -> int:
         return config.steps
 
 
-def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
+def run_recipe(recipe: Recipe, progress: bool = True, log=print, per_step: dict | None = None) -> dict:
+    """Teacher, distillation, export and threshold tuning; ``per_step`` (s per EDM / CD step) skips the timing."""
     from .export import export_checkpoint
 
     out = Path(recipe.out)
@@ -135,11 +135,12 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
     identity = dataset_identity(recipe.dataset)
     teacher_cfg, student_cfg = recipe.teacher_config(), recipe.student_config()
     shape = (identity["grid"]["num_range_bins"], identity["grid"]["num_azimuth_bins"])
-    per_step = estimate_seconds(recipe, shape)
+    per_step = per_step or estimate_seconds(recipe, shape)
     left_teacher, left_student = _remaining(teacher_cfg), _remaining(student_cfg)
     eta_s = left_teacher * per_step["edm"] * 1.05 + left_student * per_step["cd"] * 1.05
     log(
-        f"default model recipe: {identity['frames']} training frames of {shape[0]}x{shape[1]}, batch {recipe.batch_size}; "
+        f"default model recipe: {identity['frames']} training frames of {shape[0]}x{shape[1]}, batch {recipe.batch_size}, "
+        f"precision {recipe.precision}; "
         f"teacher {left_teacher} of {recipe.teacher_steps} steps left (~{per_step['edm']:.2f} s/step), "
         f"distillation {left_student} of {recipe.distill_steps} left (~{per_step['cd']:.2f} s/step); "
         f"estimated time on this machine: {eta_s / 3600:.1f} h"
@@ -167,9 +168,11 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
         from .threshold import tune_threshold
 
         threads = recipe.threads or torch.get_num_threads()
-        tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=200, threads=threads)
+        tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=recipe.threshold_frames, threads=threads)
         cd_meta = export_checkpoint(student_ckpt, cd_path, threshold=tuning["consistency"]["threshold"])
-        tuning["edm"] = tune_threshold(edm_path, recipe.dataset, frames=24, threads=threads)
+        tuning["edm"] = tune_threshold(
+            edm_path, recipe.dataset, frames=min(24, recipe.threshold_frames), threads=threads
+        )
         edm_meta = export_checkpoint(teacher_ckpt, edm_path, threshold=tuning["edm"]["threshold"])
     summary = {
         "recipe": asdict(recipe),
