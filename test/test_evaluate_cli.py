@@ -8,7 +8,7 @@ from node_helpers import export_tiny_model
 
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.data.prepare import PrepareOptions, SimulationPlan, simulate_dataset
-from radar_diffusion_ros.eval.evaluate import PAPER_TABLE_I
+from radar_diffusion_ros.eval.evaluate import PAPER_TABLE_I, paper_column
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +43,56 @@ def test_evaluate_writes_the_table_csvs_and_cdf_with_tuned_cfar_and_k_samples(da
     per_method = {m: [r for r in rows if r["method"] == m] for m in methods}
     assert {len(v) for v in per_method.values()} == {2}
     assert (out / "table.csv").stat().st_size > 0 and (out / "chamfer_cdf.png").stat().st_size > 1000
+    # The mean of K samples gets its own threshold, tuned on the training split (the model has none for K).
+    k_threshold = summary["thresholds"]["CD (1 step, mean of 3)"]
+    assert k_threshold["source"].startswith("tuned here on") and "training frames" in k_threshold["source"]
+    assert 0.0 < k_threshold["threshold"] < 1.0
+    assert summary["thresholds"]["CD (1 step)"]["source"] == "model metadata"
+    # Generated files name the dataset by its folder, never by an absolute path of this machine.
+    assert summary["dataset"] == "dataset" and summary["model"]["model_path"] == "tiny.onnx"
+    for path in (out / "summary.json", out / "table.md"):
+        assert str(tmp_path.parent) not in path.read_text() and str(dataset) not in path.read_text()
+
+
+def test_k_threshold_from_the_model_and_provider_parity(dataset, tmp_path):
+    model = export_tiny_model(tmp_path / "tiny_k.onnx", sample_thresholds={"2": 0.35})
+    out = tmp_path / "parity"
+    args = ["evaluate", "--dataset", str(dataset), "--model", str(model), "--no-teacher", "--no-cfar", "--quiet"]
+    assert main([*args, "--num-samples", "2", "--compare-providers", "cpu", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["thresholds"]["CD (1 step, mean of 2)"] == {"threshold": 0.35, "source": "model metadata"}
+    parity = summary["provider_parity"]
+    assert parity["reference"] == "CD (1 step)" and parity["tolerance"] == 0.02
+    # The same provider with the same seed gives the same clouds: zero difference, within tolerance.
+    same = parity["methods"]["CD (1 step) on CPUExecutionProvider"]
+    assert same["chamfer_relative"] == 0.0 and same["f_score_relative"] == 0.0 and same["within_tolerance"]
+    assert "Execution provider parity" in (out / "table.md").read_text()
+
+
+def test_paper_columns_by_exact_coloradar_scene_names():
+    coloradar = {
+        "ec_hallways": "Ec Hallways",
+        "arpg_lab": "Arpg Lab",
+        "outdoors": "Outdoors",
+        "aspen": "Aspen",
+        "edgar_classroom": "Edgar",
+        "edgar_army": "Edgar",
+        "longboard": "Longboard",
+    }
+    for scene, column in coloradar.items():
+        assert paper_column(scene) == column
+        assert paper_column(f"12_21_2020_{scene}_run0") == column  # ColoRadar run names
+        assert paper_column(f"{scene}_run7") == column
+    # 'classroom' inside a run name once matched Aspen through the substring 'room'.
+    assert paper_column("2_23_2021_edgar_classroom_run0") == "Edgar"
+    for kind, column in {
+        "hallway": "Ec Hallways",
+        "lab": "Arpg Lab",
+        "classroom": "Edgar",
+        "outdoor": "Outdoors",
+    }.items():
+        assert paper_column(kind) == column
+    assert paper_column("my_lab_recording") is None and paper_column("bedroom") is None
 
 
 def test_evaluate_rejects_bad_arguments_with_a_message(dataset, tmp_path, capsys):

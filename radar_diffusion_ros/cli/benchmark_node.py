@@ -83,12 +83,19 @@ def run(args: argparse.Namespace) -> int:
     defaults = node_file_parameters()
     threads = int(node_parameters.get("threads", defaults.get("threads", 1)))
     spin_wait = str(node_parameters.get("spin_wait", defaults.get("spin_wait", False))).lower() == "true"
+    providers = node_parameters.get(
+        "execution_providers", defaults.get("execution_providers", ["CPUExecutionProvider"])
+    )
+    if isinstance(providers, str):
+        import yaml
+
+        providers = yaml.safe_load(providers)
 
     # The pipeline alone, in this process, on the same frames and at the same rate, with the node's
     # inference settings; measured in rounds that alternate with the node's so that both see the
     # same machine (a shared 2-core computer drifts by several ms within a minute).
     try:
-        runner = ConsistencyRunner(model_path, threads=threads, spin_wait=spin_wait)
+        runner = ConsistencyRunner(model_path, threads=threads, spin_wait=spin_wait, providers=providers)
     except ModelError as exc:
         raise CliError(f"model: {exc}") from None
     pipeline = RadarPipeline(runner, config)
@@ -159,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
             )
     lines = [
         f"radar_diffusion_node at {args.rate:g} Hz input for {args.seconds:g} s ({count} frames), model {Path(model_path).name}, "
-        f"{platform.machine()}, onnxruntime CPU, {threads} threads{', spinning' if spin_wait else ''}",
+        f"{platform.machine()}, onnxruntime {runner.provider_spec}, {threads} threads{', spinning' if spin_wait else ''}",
         "",
         f"- clouds received: {len(latencies)} of {count} frames sent; node counted {received} received, {dropped} dropped",
         f"- sustained output rate: {len(latencies) / elapsed:.2f} Hz",

@@ -1,8 +1,12 @@
 """``radar-diffusion evaluate``: the paper's Table I and Chamfer CDFs on a prepared dataset or a bag.
 
 Methods: OS-CFAR (parameters tuned for the best F-score on the training split, or given), the EDM
-teacher (Heun, N steps) and the one-step consistency model. Writes table.md / table.csv (paper
-Table I layout, next to the paper's numbers), frames.csv (per frame), chamfer_cdf.png, summary.json.
+teacher (Heun, N steps), the one-step consistency model and the mean of K of its samples (with
+the threshold tuned for K: from the model's metadata, else tuned here on the training split).
+``--compare-providers`` adds the one-step model on other execution providers (parity with the
+first). Writes table.md / table.csv (paper Table I layout, next to the paper's numbers),
+frames.csv (per frame), chamfer_cdf.png, summary.json; they name the dataset by its folder
+(relative to the working directory, else its name), never by an absolute path.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import json
 import tempfile
 from pathlib import Path
 
+from ..model.providers import PROVIDERS_HELP
 from . import CliError
 
 
@@ -37,7 +42,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tune-frames", type=int, default=300, help="training frames (with ADC) used to tune OS-CFAR")
     parser.add_argument("--max-frames-per-scene", type=int, help="evaluate at most this many frames per scene")
     parser.add_argument("--stride", type=int, default=1, help="use every N-th frame")
+    parser.add_argument(
+        "--threshold-frames",
+        type=int,
+        default=200,
+        help="training frames to tune the K-sample threshold on when the model has none for K (default 200)",
+    )
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
+    parser.add_argument(
+        "--compare-providers",
+        nargs="+",
+        default=[],
+        metavar="PROVIDER",
+        help="also evaluate the one-step model on each of these providers (e.g. openvino:precision=bf16) "
+        "and report its CD / F-score relative to --providers",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/evaluation"))
     parser.add_argument("--quiet", action="store_true")
 
@@ -52,11 +72,14 @@ def run(args: argparse.Namespace) -> int:
         ModelMethod,
         cfar_candidates,
         evaluate,
+        portable_path,
+        provider_parity,
         select_frames,
         tune_cfar,
         write_report,
     )
     from ..model.runner import ConsistencyRunner, EDMRunner, ModelError
+    from ..model.threshold import tune_threshold
     from ..radar.cfar import OSCFARDetector, OSCFARParams
     from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
     from ..radar.rah import RAHBuilder, RAHParams
@@ -64,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     if args.num_samples < 1:
         raise CliError(f"--num-samples must be at least 1, got {args.num_samples}")
     dataset = args.dataset
+    dataset_name = portable_path(args.bag or args.dataset)
     if args.bag:
         dataset = Path(tempfile.mkdtemp(prefix="radar_diffusion_eval_"))
         from ..data import prepare as prepare_module
@@ -79,14 +103,19 @@ def run(args: argparse.Namespace) -> int:
     grid = split.meta.grid
 
     methods = []
-    extra: dict = {"dataset": str(dataset), "split": args.split}
+    extra: dict = {"dataset": dataset_name, "split": args.split}
+    model_path = args.model or resources.DEFAULT_MODEL
     try:
-        model = ConsistencyRunner(args.model or resources.DEFAULT_MODEL, threads=args.threads)
+        model = ConsistencyRunner(model_path, threads=args.threads, providers=args.providers)
+        compared = [ConsistencyRunner(model_path, threads=args.threads, providers=[p]) for p in args.compare_providers]
     except ModelError as exc:
         raise CliError(f"model: {exc}") from None
+    for runner in [model, *compared]:
+        for warning in runner.provider_warnings:
+            print(f"warning: {warning}")
     if not model.metadata.grid.matches(grid):
         raise CliError(f"model grid {model.metadata.grid} does not match the dataset grid {grid}")
-    extra["model"] = model.describe()
+    extra["model"] = _describe(model)
 
     if not args.no_cfar:
         if not split.meta.waveform:
@@ -133,16 +162,42 @@ def run(args: argparse.Namespace) -> int:
     )
     if teacher_path and not args.no_teacher:
         try:
-            teacher = EDMRunner(teacher_path, threads=args.threads)
+            teacher = EDMRunner(teacher_path, threads=args.threads, providers=args.providers)
         except ModelError as exc:
             raise CliError(f"teacher: {exc}") from None
         methods.append(ModelMethod(teacher, f"EDM (Heun {args.teacher_steps})", num_steps=args.teacher_steps))
-        extra["teacher"] = teacher.describe()
-    methods.append(ModelMethod(model, "CD (1 step)", num_steps=1))
+        extra["teacher"] = _describe(teacher)
+    one_step = "CD (1 step)"
+    methods.append(ModelMethod(model, one_step, num_steps=1))
+    compared_names = []
+    for runner in compared:
+        compared_names.append(f"CD (1 step) on {runner.provider_spec}")
+        methods.append(ModelMethod(runner, compared_names[-1], num_steps=1))
+    extra["thresholds"] = {one_step: {"threshold": model.metadata.threshold, "source": "model metadata"}}
     if args.num_samples > 1:
-        methods.append(
-            ModelMethod(model, f"CD (1 step, mean of {args.num_samples})", num_steps=1, num_samples=args.num_samples)
-        )
+        k = args.num_samples
+        threshold = model.metadata.threshold_for(k)
+        source = "model metadata"
+        if threshold is None:
+            try:
+                tuning = tune_threshold(
+                    model_path,
+                    dataset,
+                    frames=args.threshold_frames,
+                    num_samples=k,
+                    threads=args.threads,
+                    providers=args.providers,
+                )
+            except (DatasetError, ModelError) as exc:
+                raise CliError(
+                    f"tuning the threshold for the mean of {k} samples on the training split: {exc}"
+                ) from None
+            threshold = tuning["threshold"]
+            source = f"tuned here on {tuning['frames']} training frames (best mean F-score {tuning['f_score']:.3f})"
+            print(f"mean of {k} samples: threshold {threshold:.3f}, {source}")
+        name = f"CD (1 step, mean of {k})"
+        methods.append(ModelMethod(model, name, num_steps=1, num_samples=k, threshold=threshold))
+        extra["thresholds"][name] = {"threshold": threshold, "source": source}
 
     frames = select_frames(split, methods, args.max_frames_per_scene, args.stride)
     if not frames:
@@ -151,8 +206,15 @@ def run(args: argparse.Namespace) -> int:
             + (" (none keeps its ADC; use --no-cfar)" if not args.no_cfar else "")
         )
     result = evaluate(split, methods, frames, progress=not args.quiet)
-    title = f"Evaluation on {dataset} ({args.split} split), CD / HD in metres, F-score at 0.1 m"
+    if compared_names:
+        extra["provider_parity"] = provider_parity(result, one_step, compared_names)
+    title = f"Evaluation on {dataset_name} ({args.split} split), CD / HD in metres, F-score at 0.1 m"
     paths = write_report(result, args.out, title, extra)
     print(paths["markdown"].read_text())
     print(f"written: {', '.join(str(p) for p in paths.values())}")
     return 0
+
+
+def _describe(runner) -> dict:
+    """The runner's description with the model named by its file, not the absolute path."""
+    return {**runner.describe(), "model_path": Path(runner.model_path).name}

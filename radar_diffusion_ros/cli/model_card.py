@@ -59,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..data.dataset import DatasetError, read_meta
+    from ..eval.evaluate import portable_path
     from ..eval.spot_check import choose_frames, dataset_rows, evaluate_rows, pack_bev, provenance_record, regenerate
     from ..model.runner import ConsistencyRunner, EDMRunner, ModelError
 
@@ -104,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     edm_name = next((k for k in summary if k.startswith("EDM")), None)
     evaluation = {
         "dataset": {
-            "path": str(args.dataset),
+            "path": portable_path(args.dataset),
             "sha256": recipe.get("dataset", {}).get("sha256"),
             "frames": recipe.get("dataset", {}).get("frames"),
         },
@@ -142,6 +143,11 @@ def run(args: argparse.Namespace) -> int:
         f"| model | consistency function, preset `{md.preset}`, {md.raw.get('parameters', 0) / 1e6:.2f} M parameters, {(args.out / 'default_cd.onnx').stat().st_size / 1e6:.1f} MB ONNX (opset {md.raw.get('opset')}) |",
         f"| input / output | RAH [1, {md.history_frames}, 128, 128] in [0, 1] (RAHBuilder defaults) / BEV probability [1, 1, 128, 128]; grid 0-16 m, -90..90 deg |",
         f"| point threshold | {md.threshold:.3f} (tuned by F-score on 200 training frames; the paper uses 64/255 = 0.251) |",
+        *(
+            f"| point threshold, {name[len('CD (1 step, ') : -1]} samples | {t['threshold']:.3f} ({t['source']}) |"
+            for name, t in report.get("thresholds", {}).items()
+            if name in multi_names
+        ),
         f"| training data | simulated ColoRadar-like dataset, {recipe.get('dataset', {}).get('frames')} training frames (hallway, lab, classroom, mine, outdoor), sha256 {str(recipe.get('dataset', {}).get('sha256'))[:16]}... |",
         f"| teacher | EDM, {recipe['recipe']['teacher_steps']} steps, batch {recipe['recipe']['batch_size']}, RAdam lr {recipe['recipe']['teacher_lr']}, EMA {recipe['recipe']['ema_decay']} |",
         f"| distillation | consistency distillation, N = {recipe['recipe']['num_scales']}, Heun teacher step, target EMA {recipe['recipe']['target_ema']}, {recipe['recipe']['distill_steps']} steps, lr {recipe['recipe']['distill_lr']}, L2 distance |",

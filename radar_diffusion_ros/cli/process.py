@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.providers import PROVIDERS_HELP
 from . import CliError
 
 
@@ -39,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--history-frames", type=int, default=1, help="average predictions over N frames")
     parser.add_argument("--frame-id", default="", help="output frame id (default: the input's, or 'radar')")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
     parser.add_argument("--antenna", type=Path, help="antenna_cfg.txt (default: packaged ColoRadar)")
     parser.add_argument("--coupling", type=Path, help="coupling_calib.txt (default: packaged ColoRadar when it fits)")
     parser.add_argument("--no-coupling", action="store_true")
@@ -93,9 +95,13 @@ def run(args: argparse.Namespace) -> int:
         shutil.rmtree(args.out) if args.out.is_dir() else args.out.unlink()
 
     try:
-        runner = ConsistencyRunner(args.model or resources.DEFAULT_MODEL, threads=args.threads)
+        runner = ConsistencyRunner(
+            args.model or resources.DEFAULT_MODEL, threads=args.threads, providers=args.providers
+        )
     except ModelError as exc:
         raise CliError(f"model: {exc}") from None
+    for warning in runner.provider_warnings:
+        print(f"warning: {warning}", file=sys.stderr)
 
     store = ros2_typestore()
     header_cls = store.types["std_msgs/msg/Header"]

@@ -67,33 +67,86 @@ PAPER_TABLE_I: dict[str, dict[str, tuple[float, float, float]]] = {
     },
 }
 
-# Scene names of the simulator and of ColoRadar runs -> the paper's column they correspond to.
-SCENE_TO_PAPER = {
-    "arpg_lab": "Arpg Lab",
-    "lab": "Arpg Lab",
+# ColoRadar's scene names -> the paper's column (edgar_classroom and edgar_army share "Edgar").
+COLORADAR_SCENE_TO_PAPER = {
     "ec_hallways": "Ec Hallways",
-    "hallway": "Ec Hallways",
-    "aspen": "Aspen",
-    "room": "Aspen",
-    "longboard": "Longboard",
+    "arpg_lab": "Arpg Lab",
     "outdoors": "Outdoors",
-    "outdoor": "Outdoors",
-    "edgar_army": "Edgar",
+    "aspen": "Aspen",
     "edgar_classroom": "Edgar",
+    "edgar_army": "Edgar",
+    "longboard": "Longboard",
+}
+# The simulator's scene kinds -> the column of the ColoRadar scene they imitate.
+SIMULATED_KIND_TO_PAPER = {
+    "hallway": "Ec Hallways",
+    "lab": "Arpg Lab",
     "classroom": "Edgar",
     "mine": "Edgar",
-    "tunnel": "Edgar",
+    "outdoor": "Outdoors",
 }
 
 
 def paper_column(scene: str) -> str | None:
-    key = scene.lower()
-    if key in SCENE_TO_PAPER:
-        return SCENE_TO_PAPER[key]
-    for name, column in SCENE_TO_PAPER.items():
-        if name in key:
+    """The paper's Table I column of a scene: by exact name, never by a substring.
+
+    ``scene`` is a ColoRadar scene name (``edgar_classroom``), a run name
+    (``12_21_2020_edgar_classroom_run0``, parsed as ColoRadar names its runs) or a simulated scene
+    kind (``hallway``); anything else has no column (None).
+    """
+    from ..data.coloradar import parse_run_name
+
+    key = scene.strip().lower()
+    for name in (key, (parse_run_name(key) or ("",))[0]):
+        column = COLORADAR_SCENE_TO_PAPER.get(name) or SIMULATED_KIND_TO_PAPER.get(name)
+        if column:
             return column
     return None
+
+
+PARITY_TOLERANCE = 0.02  # an execution provider matches when CD and F-score are within 2 % of the reference
+
+
+def portable_path(path) -> str:
+    """A dataset or bag as generated files name it: relative to the working directory, else its name."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return path.name
+
+
+def provider_parity(result: EvaluationResult, reference: str, others: list[str]) -> dict:
+    """CD and F-score of each method in ``others`` relative to ``reference`` (all frames), with the verdict."""
+    base = result.summary(reference)
+    parity = {}
+    for name in others:
+        s = result.summary(name)
+        cd = s.chamfer_m / base.chamfer_m - 1.0
+        f = s.f_score / base.f_score - 1.0
+        parity[name] = {
+            "chamfer_m": s.chamfer_m,
+            "f_score": s.f_score,
+            "chamfer_relative": cd,
+            "f_score_relative": f,
+            "within_tolerance": bool(abs(cd) <= PARITY_TOLERANCE and abs(f) <= PARITY_TOLERANCE),
+        }
+    return {"reference": reference, "tolerance": PARITY_TOLERANCE, "methods": parity}
+
+
+def parity_markdown(parity: dict) -> str:
+    lines = [
+        f"Execution provider parity against `{parity['reference']}` (all frames; tolerance {parity['tolerance']:.0%}):",
+        "",
+        "| method | CD (m) | CD vs reference | F-score | F vs reference | within tolerance |",
+        "| --- | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for name, p in parity["methods"].items():
+        lines.append(
+            f"| {name} | {_fmt(p['chamfer_m'])} | {p['chamfer_relative']:+.2%} | {_fmt(p['f_score'])} | "
+            f"{p['f_score_relative']:+.2%} | {'yes' if p['within_tolerance'] else 'NO'} |"
+        )
+    return "\n".join(lines)
 
 
 def ground_truth_points(bev: np.ndarray, grid: PolarGrid) -> np.ndarray:
@@ -401,7 +454,10 @@ def save_cdf_figure(result: EvaluationResult, path: Path) -> Path:
 
 def write_report(result: EvaluationResult, out_dir: Path, title: str, extra: dict | None = None) -> dict[str, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
-    markdown = table_markdown(result, title) + "\n\n" + paper_table_markdown(result.scenes) + "\n"
+    markdown = table_markdown(result, title) + "\n\n"
+    if extra and extra.get("provider_parity"):
+        markdown += parity_markdown(extra["provider_parity"]) + "\n\n"
+    markdown += paper_table_markdown(result.scenes) + "\n"
     paths = {
         "markdown": out_dir / "table.md",
         "csv": out_dir / "table.csv",

@@ -1,7 +1,11 @@
-"""Latency of one model inference: onnxruntime next to torch eager, small and paper presets, in one run.
+"""Latency of one model inference: onnxruntime execution providers next to torch eager, small and paper presets.
 
-Random weights unless a trained model is given (timing does not depend on the weights). Also the
-wall-time ratio of one-step consistency sampling to Heun sampling of the EDM teacher.
+The small preset is the packaged default model (or the one given), the paper preset (34 M
+parameters) is exported with random weights (timing does not depend on them). Each provider
+configuration (``model/providers.py`` syntax, e.g. ``openvino:precision=bf16``) is timed on the
+same input in one run, with its largest BEV-probability difference from the first configuration;
+one that this onnxruntime lacks is listed as skipped. Also the wall-time ratio of one-step
+consistency sampling to Heun sampling of the EDM teacher.
 """
 
 from __future__ import annotations
@@ -17,8 +21,11 @@ from ..grid import PolarGrid
 from .consistency import ConsistencyFunction
 from .edm import DiffusionConfig, EDMDenoiser
 from .export import build_metadata, export_model
-from .runner import ConsistencyRunner, EDMRunner
+from .providers import parse_provider
+from .runner import ConsistencyRunner, EDMRunner, read_metadata
 from .unet import UNet, count_parameters, preset_config
+
+DEFAULT_PROVIDERS = ("CPUExecutionProvider", "openvino:precision=fp32", "openvino:precision=bf16")
 
 
 def _random_model(preset: str, kind: str, history: int, seed: int = 0):
@@ -52,6 +59,28 @@ def _time(fn, repeats: int, warmup: int = 2) -> dict:
     return _stats(seconds)
 
 
+def time_providers(path, providers, threads: int, rah01: np.ndarray, repeats: int, warmup: int = 2) -> list[dict]:
+    """One row per provider configuration: latency of ``predict`` and max |probability - first's|."""
+    rows, reference = [], None
+    for spec in providers:
+        runner = ConsistencyRunner(path, threads=threads, providers=[spec])
+        if runner.provider != parse_provider(spec).name:
+            rows.append({"engine": str(spec), "skipped": "; ".join(runner.provider_warnings)})
+            continue
+        probability = runner.predict(rah01, num_steps=1).probability
+        runner.rng = np.random.default_rng(0)
+        reference = probability if reference is None else reference
+        stats = _time(lambda r=runner: r.predict(rah01, num_steps=1), repeats, warmup=warmup)
+        rows.append(
+            {
+                "engine": f"onnxruntime {runner.provider_spec} ({threads} threads)",
+                "max_abs_diff": float(np.abs(probability - reference).max()),
+                **stats,
+            }
+        )
+    return rows
+
+
 def run_benchmark(
     threads: int = 2,
     repeats: int = 20,
@@ -60,6 +89,8 @@ def run_benchmark(
     heun_repeats: int = 2,
     history: int = 1,
     progress=print,
+    providers=DEFAULT_PROVIDERS,
+    small_model=None,
 ) -> dict:
     torch.set_num_threads(threads)
     grid = PolarGrid()
@@ -70,37 +101,33 @@ def run_benchmark(
         for preset, n in (("small", repeats), ("paper", paper_repeats)):
             model = _random_model(preset, "consistency", history)
             path = Path(tmp) / f"{preset}_cd.onnx"
-            export_model(
-                model, path, build_metadata(model, grid, training={"note": "random weights (benchmark)"}), check=False
-            )
-            runner = ConsistencyRunner(path, threads=threads)
+            source = "random weights"
+            if preset == "small" and small_model is not None and read_metadata(small_model).history_frames == history:
+                path, source = Path(small_model), Path(small_model).name
+            else:
+                export_model(
+                    model,
+                    path,
+                    build_metadata(model, grid, training={"note": "random weights (benchmark)"}),
+                    check=False,
+                )
             x = torch.randn(1, 1, h, w) * 80.0
             sigma = torch.full((1,), 80.0)
             cond = torch.from_numpy(rah01[None] * 2 - 1)
-            progress(f"timing {preset} ({count_parameters(model) / 1e6:.2f} M parameters) ...")
+            progress(f"timing {preset} ({count_parameters(model) / 1e6:.2f} M parameters, {source}) ...")
+            common = {
+                "preset": preset,
+                "parameters": count_parameters(model),
+                "onnx_mb": path.stat().st_size / 1e6,
+                "weights": source,
+            }
+            provider_rows = time_providers(path, providers, threads, rah01, n, warmup=2)
+            rows += [{**common, **row} for row in provider_rows]
             with torch.no_grad():
                 eager = _time(lambda m=model, x=x, sigma=sigma, cond=cond: m(x, sigma, cond), n, warmup=1)
-            ort_stats = _time(lambda r=runner: r.predict(rah01, num_steps=1), n, warmup=1)
-            size_mb = path.stat().st_size / 1e6
-            rows.append(
-                {
-                    "preset": preset,
-                    "parameters": count_parameters(model),
-                    "onnx_mb": size_mb,
-                    "engine": f"onnxruntime {runner.provider} ({threads} threads)",
-                    **ort_stats,
-                }
-            )
-            rows.append(
-                {
-                    "preset": preset,
-                    "parameters": count_parameters(model),
-                    "onnx_mb": size_mb,
-                    "engine": f"torch {torch.__version__} eager ({threads} threads)",
-                    **eager,
-                }
-            )
-            if preset == "small":
+            rows.append({**common, "engine": f"torch {torch.__version__} eager ({threads} threads)", **eager})
+            first = next((r for r in provider_rows if "skipped" not in r), None)
+            if preset == "small" and first is not None:
                 teacher = _random_model(preset, "edm", history)
                 edm_path = Path(tmp) / "small_edm.onnx"
                 export_model(
@@ -113,25 +140,29 @@ def run_benchmark(
                 progress(f"timing Heun-{heun_steps} of the small EDM teacher ...")
                 heun = _time(lambda r=edm_runner: r.predict(rah01, num_steps=heun_steps), heun_repeats, warmup=0)
                 ratio = {
-                    "one_step_ms": ort_stats["mean_ms"],
+                    "one_step_ms": first["mean_ms"],
                     "heun_steps": heun_steps,
                     "heun_ms": heun["mean_ms"],
-                    "ratio": heun["mean_ms"] / ort_stats["mean_ms"],
+                    "ratio": heun["mean_ms"] / first["mean_ms"],
                 }
     return {"rows": rows, "ratio": ratio, "threads": threads, "grid": list(grid.shape), "history": history}
 
 
 def format_table(result: dict) -> str:
     lines = [
-        f"One inference (batch 1, {result['grid'][0]} x {result['grid'][1]}, history {result['history']}), {result['threads']} CPU threads:",
+        f"One inference (batch 1, {result['grid'][0]} x {result['grid'][1]}, history {result['history']}), {result['threads']} CPU threads; "
+        "max |dp| = largest BEV-probability difference from the preset's first row:",
         "",
-        "| preset | parameters | ONNX size | engine | mean ms | p50 ms | p95 ms | runs |",
-        "|---|---:|---:|---|---:|---:|---:|---:|",
+        "| preset | parameters | ONNX size | engine | mean ms | p50 ms | p95 ms | max abs dp | runs |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|",
     ]
     for r in result["rows"]:
-        lines.append(
-            f"| {r['preset']} | {r['parameters'] / 1e6:.2f} M | {r['onnx_mb']:.1f} MB | {r['engine']} | {r['mean_ms']:.1f} | {r['p50_ms']:.1f} | {r['p95_ms']:.1f} | {r['n']} |"
-        )
+        head = f"| {r['preset']} | {r['parameters'] / 1e6:.2f} M | {r['onnx_mb']:.1f} MB | {r['engine']} |"
+        if "skipped" in r:
+            lines.append(f"{head} skipped: {r['skipped'].split(': ', 1)[-1]} | | | | |")
+            continue
+        diff = f"{r['max_abs_diff']:.4f}" if "max_abs_diff" in r else ""
+        lines.append(f"{head} {r['mean_ms']:.1f} | {r['p50_ms']:.1f} | {r['p95_ms']:.1f} | {diff} | {r['n']} |")
     q = result["ratio"]
     if q:
         lines += [

@@ -164,8 +164,13 @@ def export_checkpoint(
     weights: str = "ema",
     threshold: float | None = None,
     opset: int = DEFAULT_OPSET,
+    sample_thresholds: dict[int, float] | None = None,
 ) -> dict:
-    """Export a training checkpoint (EDM teacher or consistency model) to ONNX; returns the metadata."""
+    """Export a training checkpoint (EDM teacher or consistency model) to ONNX; returns the metadata.
+
+    ``sample_thresholds``: K -> the threshold tuned for the mean of K samples (``num_samples = K``).
+    Paths are stored by name only, so the model names no folder of the training machine.
+    """
     checkpoint = load_checkpoint(checkpoint_path)
     if weights not in ("ema", "model"):
         raise ExportError(f"weights must be 'ema' or 'model', got {weights!r}")
@@ -173,9 +178,9 @@ def export_checkpoint(
     dataset = checkpoint["dataset"]
     config = checkpoint["train_config"]
     training = {
-        "checkpoint": str(Path(checkpoint_path).resolve()),
+        "checkpoint": Path(checkpoint_path).name,
         "weights": weights,
-        "dataset": dataset["path"],
+        "dataset": Path(dataset["path"]).name,
         "dataset_sha256": dataset["sha256"],
         "frames": dataset["frames"],
         "steps": int(checkpoint["step"]),
@@ -203,5 +208,9 @@ def export_checkpoint(
         if not 0.0 < threshold < 1.0:
             raise ExportError(f"threshold must be in (0, 1), got {threshold}")
         extra["threshold"] = float(threshold)
+    if sample_thresholds:
+        if not all(int(k) > 1 and 0.0 < float(t) < 1.0 for k, t in sample_thresholds.items()):
+            raise ExportError(f"sample thresholds must map K > 1 to (0, 1), got {sample_thresholds}")
+        extra["sample_thresholds"] = {str(int(k)): float(t) for k, t in sorted(sample_thresholds.items())}
     metadata = build_metadata(model, PolarGrid.from_dict(dataset["grid"]), **extra)
     return export_model(model, out_path, metadata, opset=opset)

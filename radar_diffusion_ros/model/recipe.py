@@ -24,6 +24,8 @@ from .lpips import file_sha256
 from .training import TrainConfig, TrainingError, dataset_identity, load_checkpoint, train
 from .unet import UNet, preset_config
 
+SAMPLE_THRESHOLD_K = 4  # the mean of K samples also gets a tuned threshold (evaluate's default --num-samples)
+
 
 @dataclass
 class Recipe:
@@ -168,7 +170,16 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print) -> dict:
 
         threads = recipe.threads or torch.get_num_threads()
         tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=200, threads=threads)
-        cd_meta = export_checkpoint(student_ckpt, cd_path, threshold=tuning["consistency"]["threshold"])
+        k = SAMPLE_THRESHOLD_K
+        tuning[f"consistency_mean_of_{k}"] = tune_threshold(
+            cd_path, recipe.dataset, frames=200, threads=threads, num_samples=k
+        )
+        cd_meta = export_checkpoint(
+            student_ckpt,
+            cd_path,
+            threshold=tuning["consistency"]["threshold"],
+            sample_thresholds={k: tuning[f"consistency_mean_of_{k}"]["threshold"]},
+        )
         tuning["edm"] = tune_threshold(edm_path, recipe.dataset, frames=24, threads=threads)
         edm_meta = export_checkpoint(teacher_ckpt, edm_path, threshold=tuning["edm"]["threshold"])
     summary = {

@@ -20,18 +20,13 @@ import numpy as np
 
 from ..grid import GridError, PolarGrid
 from . import sampling
+from .providers import ProviderError, create_session, resolve_providers
 
 METADATA_KEY = "radar_diffusion_ros"
 METADATA_FORMAT = "radar_diffusion_ros.model/1"
 INPUT_NAMES = ("noisy_bev", "sigma", "rah")
 OUTPUT_NAME = "denoised_bev"
 KINDS = ("consistency", "edm")
-PROVIDER_ALIASES = {
-    "tensorrt": "TensorrtExecutionProvider",
-    "trt": "TensorrtExecutionProvider",
-    "cuda": "CUDAExecutionProvider",
-    "cpu": "CPUExecutionProvider",
-}
 
 
 class ModelError(RuntimeError):
@@ -57,6 +52,7 @@ class ModelMetadata:
     training: dict = field(default_factory=dict)
     loss: str = ""
     source_revision: str = "unknown"
+    sample_thresholds: dict = field(default_factory=dict)  # "K" -> threshold tuned for the mean of K samples
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     def to_dict(self) -> dict:
@@ -104,6 +100,7 @@ class ModelMetadata:
                 training=dict(values.get("training", {})),
                 loss=str(values.get("loss", values.get("training", {}).get("loss", ""))),
                 source_revision=str(values.get("source_revision", "unknown")),
+                sample_thresholds={str(int(k)): float(t) for k, t in dict(values.get("sample_thresholds", {})).items()},
                 raw=values,
             )
         except (GridError, TypeError, ValueError) as exc:
@@ -118,7 +115,16 @@ class ModelMetadata:
             )
         if not 0.0 < metadata.threshold < 1.0:
             raise ModelError(f"{source}: metadata threshold {metadata.threshold} is not in (0, 1)")
+        bad = {k: t for k, t in metadata.sample_thresholds.items() if int(k) < 2 or not 0.0 < t < 1.0}
+        if bad:
+            raise ModelError(f"{source}: metadata sample_thresholds {bad} are not K >= 2 -> (0, 1)")
         return metadata
+
+    def threshold_for(self, num_samples: int = 1) -> float | None:
+        """The threshold tuned for the mean of ``num_samples`` samples; None for K > 1 without one."""
+        if num_samples <= 1:
+            return self.threshold
+        return self.sample_thresholds.get(str(int(num_samples)))
 
 
 @dataclass
@@ -128,23 +134,6 @@ class BEVPrediction:
     num_samples: int = 1
     num_steps: int = 1
     inference_s: float = 0.0
-
-
-def resolve_providers(requested) -> list[str]:
-    """Requested execution providers (names or aliases) that this onnxruntime has, CPU always last."""
-    import onnxruntime as ort
-
-    available = ort.get_available_providers()
-    if isinstance(requested, str):
-        requested = [requested]
-    chosen = []
-    for name in requested:
-        full = PROVIDER_ALIASES.get(str(name).lower(), str(name))
-        if full in available and full not in chosen:
-            chosen.append(full)
-    if "CPUExecutionProvider" not in chosen:
-        chosen.append("CPUExecutionProvider")
-    return chosen
 
 
 def file_sha256(path: Path) -> str:
@@ -187,13 +176,18 @@ class _OnnxBEVModel:
         # from the DDS and executor threads (measured in the live node: inference p50 41 -> 23 ms).
         options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin_wait else "0")
         self.requested_providers = tuple(providers) if not isinstance(providers, str) else (providers,)
-        chosen = resolve_providers(self.requested_providers)
         try:
-            self.session = ort.InferenceSession(str(path), options, providers=chosen)
+            plan = resolve_providers(self.requested_providers, threads)
+        except ProviderError as exc:
+            raise ModelError(str(exc)) from None
+        try:
+            self.session = create_session(str(path), options, plan)
         except Exception as exc:  # onnxruntime raises its own exception types for bad files
             message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ModelError(f"{path}: not a loadable ONNX model ({message[:200]})") from None
         self.provider = self.session.get_providers()[0]
+        self.provider_spec = str(plan.first)  # the provider in use with its options, e.g. '...:precision=bf16'
+        self.provider_warnings = list(plan.warnings)  # one line per requested provider that was skipped
         custom = self.session.get_modelmeta().custom_metadata_map
         if METADATA_KEY not in custom:
             raise ModelError(f"{path}: no '{METADATA_KEY}' metadata (export the model with 'radar-diffusion export')")
@@ -283,6 +277,7 @@ class _OnnxBEVModel:
             "model_path": str(self.model_path),
             "model_sha256": self.model_sha256,
             "provider": self.provider,
+            "provider_spec": self.provider_spec,
             "threads": self.threads,
             **{
                 k: v
@@ -372,4 +367,5 @@ __all__ = [
     "load_runner",
     "read_metadata",
     "resolve_providers",
+    "ProviderError",
 ]

@@ -2,6 +2,8 @@
 
 Tuning uses the training split (never the test split the model is evaluated on). Ground truth is
 the frame's stored LiDAR points, or the BEV target's pixel centres when a dataset stores none.
+The mean of K samples (``num_samples = K``) is smoother than one sample, so it gets its own
+threshold, tuned the same way.
 """
 
 from __future__ import annotations
@@ -23,9 +25,11 @@ def tune_threshold(
     seed: int = 0,
     threads: int = 2,
     candidates=CANDIDATES,
+    num_samples: int = 1,
+    providers=("CPUExecutionProvider",),
 ) -> dict:
-    """``{"threshold", "f_score", "chamfer_m", "frames", "table"}`` for the candidate with the best mean F-score."""
-    runner = load_runner(model_path, threads=threads, seed=seed)
+    """``{"threshold", "f_score", "chamfer_m", "frames", "num_samples", "table"}`` for the best mean F-score."""
+    runner = load_runner(model_path, threads=threads, seed=seed, providers=providers)
     data = DatasetSplit(dataset_root, "train")
     grid = runner.metadata.grid
     picks = np.unique(np.linspace(0, len(data) - 1, min(frames, len(data))).astype(int))
@@ -34,7 +38,7 @@ def tune_threshold(
     chamfers = {t: [] for t in candidates}
     for index in picks:
         rah = data.rah_history(int(index), runner.metadata.history_frames)
-        probability = runner.predict(rah, num_steps=steps).probability
+        probability = runner.predict(rah, num_steps=steps, num_samples=num_samples).probability
         truth = data.lidar(int(index))
         if len(truth) == 0:
             truth = grid.image_to_points(np.asarray(data.bev[int(index)], np.float32), 0.5)
@@ -51,4 +55,4 @@ def tune_threshold(
         for t in candidates
     ]
     best = max(table, key=lambda row: (np.nan_to_num(row["f_score"], nan=-1.0), -row["threshold"]))
-    return {**best, "frames": int(len(picks)), "num_steps": steps, "table": table}
+    return {**best, "frames": int(len(picks)), "num_steps": steps, "num_samples": num_samples, "table": table}
