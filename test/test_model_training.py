@@ -438,6 +438,10 @@ def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
     cd, edm = read_metadata(out / "default_cd.onnx"), read_metadata(out / "default_edm.onnx")
     assert cd.kind == "consistency" and edm.kind == "edm" and cd.preset == edm.preset == "small"
     assert cd.threshold == summary["threshold_tuning"]["consistency"]["threshold"]
+    # The mean of 4 samples gets its own threshold, tuned on training frames too.
+    assert cd.threshold_for(4) == summary["threshold_tuning"]["consistency_mean_of_4"]["threshold"]
+    # The exported metadata names the dataset and checkpoint, not folders of the training machine.
+    assert cd.raw["training"]["dataset"] == "ds" and cd.raw["training"]["checkpoint"] == "checkpoint.pt"
     assert cd.raw["teacher"]["step"] == 20 and cd.raw["steps"] == 6 and cd.raw["training"]["frames"] == 48
     # Running it again finds both phases complete and only re-exports.
     assert cli_main(args) == 0

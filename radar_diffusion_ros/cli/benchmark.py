@@ -2,13 +2,17 @@
 
 Stages decode, RAH, inference, points, publish (p50 / p95) for the default model and for the
 ``paper`` preset (random weights: timing does not depend on them), measured in one run on the
-same simulated frames; then the ratios onnxruntime vs torch eager, one-step vs multistep (2 and
-4 consistency steps, Heun-40 teacher) and our RAH vs the reference numpy chain.
+same simulated frames, on ``--providers`` and on each of ``--compare-providers`` (default:
+OpenVINO fp32 and bf16; missing ones are listed as skipped), in interleaved rounds so that every
+configuration sees the same machine load; then the ratios onnxruntime vs torch eager, one-step vs
+multistep (2 and 4 consistency steps, Heun-40 teacher) and our RAH vs the reference numpy chain.
+The paper preset's totals are checked against the 10 Hz budget (p50 <= 110 ms, p95 <= 130 ms).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import tempfile
 import time
@@ -16,13 +20,25 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.providers import PROVIDERS_HELP
 from . import CliError
+
+REAL_TIME_BUDGET_MS = (110.0, 130.0)  # p50, p95 of the whole pipeline for 10 Hz
+ROUNDS = 3  # configurations alternate in rounds: a shared machine's load drifts within a minute
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=60, help="timed frames per configuration (default 60)")
-    parser.add_argument("--paper-frames", type=int, default=8, help="timed frames with the paper preset (default 8)")
+    parser.add_argument("--paper-frames", type=int, default=30, help="timed frames with the paper preset (default 30)")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
+    parser.add_argument(
+        "--compare-providers",
+        nargs="*",
+        default=["openvino:precision=fp32", "openvino:precision=bf16"],
+        metavar="PROVIDER",
+        help="also time the default model and the paper preset on each of these (default: OpenVINO fp32 and bf16)",
+    )
     parser.add_argument("--model", type=Path, help="the default model (default: packaged)")
     parser.add_argument("--out", type=Path, default=Path("out/benchmark"), help="directory for benchmark.md")
 
@@ -62,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import resources
     from ..model.benchmark import _random_model
     from ..model.export import build_metadata, export_model
+    from ..model.providers import parse_provider
     from ..model.runner import ConsistencyRunner, ModelError
     from ..pipeline import PipelineSettings, RadarPipeline
     from ..radar.adc import samples_to_cube
@@ -69,15 +86,25 @@ def run(args: argparse.Namespace) -> int:
     from ..radar.reference import reference_rah
     from .soak import simulated_frames
 
+    load = os.getloadavg()
     torch.set_num_threads(args.threads)
     config = RadarConfig.coloradar()
     print("simulating frames ...", flush=True)
     frames = simulated_frames(10, seed=9)
     model_path = args.model or resources.DEFAULT_MODEL
     try:
-        default_runner = ConsistencyRunner(model_path, threads=args.threads)
+        default_runner = ConsistencyRunner(model_path, threads=args.threads, providers=args.providers)
+        compared = {
+            spec: ConsistencyRunner(model_path, threads=args.threads, providers=[spec])
+            for spec in args.compare_providers
+        }
     except ModelError as exc:
         raise CliError(f"model: {exc}") from None
+    skipped = {}
+    for spec, runner in list(compared.items()):
+        if runner.provider != parse_provider(spec).name:
+            skipped[str(parse_provider(spec))] = "; ".join(runner.provider_warnings)
+            del compared[spec]
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -104,14 +131,32 @@ def run(args: argparse.Namespace) -> int:
                 build_metadata(paper, default_runner.metadata.grid, rah_params=default_runner.metadata.rah_params),
                 check=False,
             )
-            paper_runner = ConsistencyRunner(paper_path, threads=args.threads)
-            for name, runner, count in (
+            paper_runner = ConsistencyRunner(paper_path, threads=args.threads, providers=args.providers)
+            configurations = [
                 ("default (small) model", default_runner, args.frames),
                 ("paper preset", paper_runner, args.paper_frames),
-            ):
-                print(f"timing the pipeline with the {name} ...", flush=True)
-                pipeline = RadarPipeline(runner, config)
-                results[name] = time_pipeline(pipeline, frames, count, publisher.publish)
+            ]
+            for spec, runner in compared.items():
+                configurations += [
+                    (f"default (small) model on {runner.provider_spec}", runner, args.frames),
+                    (
+                        f"paper preset on {runner.provider_spec}",
+                        ConsistencyRunner(paper_path, threads=args.threads, providers=[spec]),
+                        args.paper_frames,
+                    ),
+                ]
+            print(
+                f"timing the pipeline: {len(configurations)} configurations in {ROUNDS} interleaved rounds ...",
+                flush=True,
+            )
+            results.update({name: {} for name, _, _ in configurations})
+            for _ in range(ROUNDS):
+                for name, runner, count in configurations:
+                    timed = time_pipeline(
+                        RadarPipeline(runner, config), frames, max(1, count // ROUNDS), publisher.publish
+                    )
+                    for key, values in timed.items():
+                        results[name].setdefault(key, []).extend(values)
             for steps in (2, 4):
                 pipeline = RadarPipeline(default_runner, config)
                 pipeline.update_settings(PipelineSettings(threshold=default_runner.metadata.threshold, num_steps=steps))
@@ -175,8 +220,9 @@ def run(args: argparse.Namespace) -> int:
         rclpy.shutdown(context=context)
 
     lines = [
-        f"Pipeline latency per ColoRadar frame (3 x 4 x 128 x 128), {platform.machine()}, onnxruntime CPU, {args.threads} threads, "
-        f"model {Path(model_path).name}; publish = PointCloud2 build + rclpy publish to a local subscriber",
+        f"Pipeline latency per ColoRadar frame (3 x 4 x 128 x 128), {platform.machine()}, onnxruntime {default_runner.provider_spec} "
+        f"unless named, {args.threads} threads, model {Path(model_path).name}; publish = PointCloud2 build + rclpy publish "
+        f"to a local subscriber; load average at the start {load[0]:.2f}, at the end {os.getloadavg()[0]:.2f}",
         "",
         "| configuration | decode p50/p95 (ms) | RAH p50/p95 | inference p50/p95 | points p50/p95 | publish p50/p95 | total p50/p95 | frames |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
@@ -187,6 +233,17 @@ def run(args: argparse.Namespace) -> int:
             for k in ("decode", "rah", "inference", "points", "publish", "total")
         )
         lines.append(f"| {name} | {cells} | {len(stages['total'])} |")
+    for spec, reason in skipped.items():
+        lines.append(f"| on {spec} | skipped: {reason.split(': ', 1)[-1]} | | | | | | |")
+    lines += [""]
+    for name, stages in results.items():
+        if name.startswith("paper preset"):
+            p50, p95 = stats_ms(stages["total"])
+            ok = p50 <= REAL_TIME_BUDGET_MS[0] and p95 <= REAL_TIME_BUDGET_MS[1]
+            lines.append(
+                f"- {name}: total p50 {p50:.1f} ms, p95 {p95:.1f} ms: "
+                f"{'within' if ok else 'NOT within'} the 10 Hz budget (p50 <= {REAL_TIME_BUDGET_MS[0]:.0f}, p95 <= {REAL_TIME_BUDGET_MS[1]:.0f} ms)"
+            )
     lines += ["", "| ratio | numerator p50 (ms) | denominator p50 (ms) | ratio |", "| --- | ---: | ---: | ---: |"]
     one = stats_ms(results["default (small) model"]["inference"])[0]
     for steps in (2, 4):

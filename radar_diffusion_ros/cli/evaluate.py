@@ -196,7 +196,9 @@ def run(args: argparse.Namespace) -> int:
             source = f"tuned here on {tuning['frames']} training frames (best mean F-score {tuning['f_score']:.3f})"
             print(f"mean of {k} samples: threshold {threshold:.3f}, {source}")
         name = f"CD (1 step, mean of {k})"
-        methods.append(ModelMethod(model, name, num_steps=1, num_samples=k, threshold=threshold))
+        # Its own runner (same seed): the one-step rows' noise does not depend on whether K is evaluated.
+        k_runner = ConsistencyRunner(model_path, threads=args.threads, providers=args.providers)
+        methods.append(ModelMethod(k_runner, name, num_steps=1, num_samples=k, threshold=threshold))
         extra["thresholds"][name] = {"threshold": threshold, "source": source}
 
     frames = select_frames(split, methods, args.max_frames_per_scene, args.stride)

@@ -127,9 +127,11 @@ class RadarDiffusionNode(Node):
         self.worker = threading.Thread(target=self._work, name="radar_diffusion_worker", daemon=True)
         self.worker.start()
         meta = self.runner.metadata
+        for warning in self.runner.provider_warnings:
+            self.get_logger().warning(f"execution_providers: {warning}")
         self.get_logger().info(
             f"model {self.runner.model_path.name} ({meta.kind}, preset {meta.preset}, history {meta.history_frames}, "
-            f"sha256 {self.runner.model_sha256[:12]}) on {self.runner.provider}; grid {self.grid.shape} to "
+            f"sha256 {self.runner.model_sha256[:12]}) on {self.runner.provider_spec}; grid {self.grid.shape} to "
             f"{self.grid.max_range_m:g} m; subscribed to {p['input_topic']} ({p['qos_reliability']}, depth {p['qos_depth']}); "
             f"publishing {p['output_topic']}"
         )
@@ -171,7 +173,8 @@ class RadarDiffusionNode(Node):
                 "execution_providers",
                 ["CPUExecutionProvider"],
                 _descriptor(
-                    "onnxruntime execution providers in order of preference, e.g. [TensorrtExecutionProvider, CUDAExecutionProvider, CPUExecutionProvider]; unavailable ones are skipped",
+                    "onnxruntime execution providers in order of preference, each NAME[:KEY=VALUE,...], e.g. "
+                    "[OpenVINOExecutionProvider:precision=bf16, CPUExecutionProvider]; unavailable ones are skipped with a warning",
                     ro,
                     kind=string_array,
                 ),
