@@ -8,7 +8,7 @@ from node_helpers import export_tiny_model
 
 from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.data.prepare import PrepareOptions, SimulationPlan, simulate_dataset
-from radar_diffusion_ros.eval.evaluate import PAPER_TABLE_I, paper_column
+from radar_diffusion_ros.eval.evaluate import PAPER_TABLE_I, paper_column, portable_path
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +102,11 @@ def test_evaluate_rejects_bad_arguments_with_a_message(dataset, tmp_path, capsys
     assert "--num-samples" in capsys.readouterr().err
     assert main(["evaluate", "--dataset", str(tmp_path / "missing"), "--out", str(tmp_path / "b"), "--quiet"]) == 2
     assert "missing" in capsys.readouterr().err
+
+
+def test_portable_path_is_relative_inside_the_working_directory_else_the_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path / "..")
+    assert portable_path(tmp_path / "data" / "sim") == f"{tmp_path.name}/data/sim"
+    monkeypatch.chdir(tmp_path)
+    assert portable_path("data/sim") == "data/sim"
+    assert portable_path("/elsewhere/datasets/sim_coloradar") == "sim_coloradar"

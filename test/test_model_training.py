@@ -442,6 +442,7 @@ def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
     assert cd.threshold_for(4) == summary["threshold_tuning"]["consistency_mean_of_4"]["threshold"]
     # The exported metadata names the dataset and checkpoint, not folders of the training machine.
     assert cd.raw["training"]["dataset"] == "ds" and cd.raw["training"]["checkpoint"] == "checkpoint.pt"
+    assert cd.raw["teacher"]["path"] == "checkpoint.pt"
     assert cd.raw["teacher"]["step"] == 20 and cd.raw["steps"] == 6 and cd.raw["training"]["frames"] == 48
     # Running it again finds both phases complete and only re-exports.
     assert cli_main(args) == 0

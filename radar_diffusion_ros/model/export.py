@@ -201,7 +201,8 @@ def export_checkpoint(
         "steps": int(checkpoint["step"]),
     }
     if checkpoint["kind"] == "consistency":
-        extra["teacher"] = checkpoint.get("teacher")
+        teacher = checkpoint.get("teacher")
+        extra["teacher"] = {**teacher, "path": Path(teacher["path"]).name} if teacher and "path" in teacher else teacher
         extra["num_scales"] = config["num_scales"]
         extra["target_ema"] = config["target_ema"]
     if threshold is not None:
