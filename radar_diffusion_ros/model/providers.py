@@ -8,7 +8,8 @@ parameter and the ``--providers`` option of ``evaluate``, ``process`` and the be
 * A name onnxruntime does not know, or an option the provider does not take, is an error
   (:class:`ProviderError`, one line).
 * A known provider that this onnxruntime build lacks is skipped with a warning (one line in
-  :attr:`ProviderPlan.warnings`); the CPU provider is always the last resort, so the model runs.
+  :attr:`ProviderPlan.warnings`); the CPU provider is appended when the list lacks it, so the model
+  runs.
 * OpenVINO comes either from the ``onnxruntime-openvino`` build (the provider is built in) or from
   the ``onnxruntime-ep-openvino`` plugin next to the plain ``onnxruntime`` wheel, registered here
   on first use. Its options: ``precision`` (``fp32``, the default, or ``bf16``: OpenVINO's CPU
@@ -161,7 +162,7 @@ def _ort_options(spec: ProviderSpec, threads: int, plugin: bool) -> dict[str, st
 
 @dataclass
 class ProviderPlan:
-    """What a session is created with: the available requested providers in order, CPU last."""
+    """What a session is created with: the available requested providers in order (CPU among them)."""
 
     specs: list[ProviderSpec]
     ort_options: list[dict[str, str]]
@@ -174,7 +175,10 @@ class ProviderPlan:
 
 
 def resolve_providers(requested, threads: int = 2) -> ProviderPlan:
-    """The requested providers this onnxruntime has (with their onnxruntime options), CPU always last."""
+    """The requested providers this onnxruntime has, in the requested order, with their onnxruntime options.
+
+    The CPU provider is appended when the list lacks it, so a session can always be made.
+    """
     import onnxruntime as ort
 
     specs, warnings = [], []
@@ -195,16 +199,20 @@ def resolve_providers(requested, threads: int = 2) -> ProviderPlan:
                 else ""
             )
             warnings.append(f"{spec}: not in this onnxruntime {ort.__version__} build; skipped{hint}")
-    plugin = next((s.name for s in specs if s.name in _registered_plugins), None)
-    if plugin:
-        # A plugin provider is added through its devices; only the CPU provider can go with it.
-        dropped = [str(s) for s in specs if s.name not in (plugin, CPU)]
-        if dropped:
-            warnings.append(
-                f"{plugin} comes from a plugin and runs with the CPU provider only; skipped {', '.join(dropped)}"
-            )
-        specs = [s for s in specs if s.name == plugin]
-    specs = [s for s in specs if s.name != CPU] + [next((s for s in specs if s.name == CPU), ProviderSpec(CPU))]
+    if CPU not in (s.name for s in specs):
+        specs.append(ProviderSpec(CPU))
+    # A plugin provider is added through its devices, as the first choice with the CPU provider only.
+    plugin = specs[0].name if specs[0].name in _registered_plugins else None
+    keep = [s for s in specs if s.name == CPU or s.name == plugin or (not plugin and s.name not in _registered_plugins)]
+    dropped = [str(s) for s in specs if s not in keep]
+    if dropped:
+        reason = (
+            f"{plugin} comes from a plugin and runs with the CPU provider only"
+            if plugin
+            else "a plugin provider is used only as the first choice"
+        )
+        warnings.append(f"{', '.join(dropped)}: skipped ({reason})")
+    specs = keep
     return ProviderPlan(specs, [_ort_options(s, threads, s.name == plugin) for s in specs], warnings, plugin)
 
 
