@@ -24,6 +24,8 @@ from .lpips import file_sha256
 from .train_config import TrainConfig, TrainingError
 from .training import train
 
+SAMPLE_THRESHOLD_K = 4  # the mean of K samples also gets a tuned threshold (evaluate's default --num-samples)
+
 
 @dataclass
 class Recipe:
@@ -169,7 +171,16 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print, per_step: dict 
 
         threads = recipe.threads or torch.get_num_threads()
         tuning["consistency"] = tune_threshold(cd_path, recipe.dataset, frames=recipe.threshold_frames, threads=threads)
-        cd_meta = export_checkpoint(student_ckpt, cd_path, threshold=tuning["consistency"]["threshold"])
+        k = SAMPLE_THRESHOLD_K
+        tuning[f"consistency_mean_of_{k}"] = tune_threshold(
+            cd_path, recipe.dataset, frames=recipe.threshold_frames, threads=threads, num_samples=k
+        )
+        cd_meta = export_checkpoint(
+            student_ckpt,
+            cd_path,
+            threshold=tuning["consistency"]["threshold"],
+            sample_thresholds={k: tuning[f"consistency_mean_of_{k}"]["threshold"]},
+        )
         tuning["edm"] = tune_threshold(
             edm_path, recipe.dataset, frames=min(24, recipe.threshold_frames), threads=threads
         )

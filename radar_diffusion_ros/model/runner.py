@@ -21,18 +21,13 @@ import numpy as np
 from ..grid import GridError, PolarGrid
 from ..radar.orientation import ArrayOrientation
 from . import sampling
+from .providers import ProviderError, create_session, resolve_providers
 
 METADATA_KEY = "radar_diffusion_ros"
 METADATA_FORMAT = "radar_diffusion_ros.model/1"
 INPUT_NAMES = ("noisy_bev", "sigma", "rah")
 OUTPUT_NAME = "denoised_bev"
 KINDS = ("consistency", "edm")
-PROVIDER_ALIASES = {
-    "tensorrt": "TensorrtExecutionProvider",
-    "trt": "TensorrtExecutionProvider",
-    "cuda": "CUDAExecutionProvider",
-    "cpu": "CPUExecutionProvider",
-}
 
 
 class ModelError(RuntimeError):
@@ -61,6 +56,7 @@ class ModelMetadata:
     # Mounting of the training recordings' array (radar/orientation.py); None: exported before
     # the setting existed.
     array_orientation: str | None = None
+    sample_thresholds: dict = field(default_factory=dict)  # "K" -> threshold tuned for the mean of K samples
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     def to_dict(self) -> dict:
@@ -111,6 +107,7 @@ class ModelMetadata:
                 array_orientation=(
                     ArrayOrientation.parse(values["array_orientation"]).name if "array_orientation" in values else None
                 ),
+                sample_thresholds={str(int(k)): float(t) for k, t in dict(values.get("sample_thresholds", {})).items()},
                 raw=values,
             )
         except (GridError, TypeError, ValueError) as exc:
@@ -125,7 +122,16 @@ class ModelMetadata:
             )
         if not 0.0 < metadata.threshold < 1.0:
             raise ModelError(f"{source}: metadata threshold {metadata.threshold} is not in (0, 1)")
+        bad = {k: t for k, t in metadata.sample_thresholds.items() if int(k) < 2 or not 0.0 < t < 1.0}
+        if bad:
+            raise ModelError(f"{source}: metadata sample_thresholds {bad} are not K >= 2 -> (0, 1)")
         return metadata
+
+    def threshold_for(self, num_samples: int = 1) -> float | None:
+        """The threshold tuned for the mean of ``num_samples`` samples; None for K > 1 without one."""
+        if num_samples <= 1:
+            return self.threshold
+        return self.sample_thresholds.get(str(int(num_samples)))
 
 
 @dataclass
@@ -135,23 +141,6 @@ class BEVPrediction:
     num_samples: int = 1
     num_steps: int = 1
     inference_s: float = 0.0
-
-
-def resolve_providers(requested) -> list[str]:
-    """Requested execution providers (names or aliases) that this onnxruntime has, CPU always last."""
-    import onnxruntime as ort
-
-    available = ort.get_available_providers()
-    if isinstance(requested, str):
-        requested = [requested]
-    chosen = []
-    for name in requested:
-        full = PROVIDER_ALIASES.get(str(name).lower(), str(name))
-        if full in available and full not in chosen:
-            chosen.append(full)
-    if "CPUExecutionProvider" not in chosen:
-        chosen.append("CPUExecutionProvider")
-    return chosen
 
 
 def file_sha256(path: Path) -> str:
@@ -194,13 +183,18 @@ class _OnnxBEVModel:
         # from the DDS and executor threads (measured in the live node: inference p50 41 -> 23 ms).
         options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin_wait else "0")
         self.requested_providers = tuple(providers) if not isinstance(providers, str) else (providers,)
-        chosen = resolve_providers(self.requested_providers)
         try:
-            self.session = ort.InferenceSession(str(path), options, providers=chosen)
+            plan = resolve_providers(self.requested_providers, threads)
+        except ProviderError as exc:
+            raise ModelError(str(exc)) from None
+        try:
+            self.session = create_session(str(path), options, plan)
         except Exception as exc:  # onnxruntime raises its own exception types for bad files
             message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ModelError(f"{path}: not a loadable ONNX model ({message[:200]})") from None
         self.provider = self.session.get_providers()[0]
+        self.provider_spec = str(plan.first)  # the provider in use with its options, e.g. '...:precision=bf16'
+        self.provider_warnings = list(plan.warnings)  # one line per requested provider that was skipped
         custom = self.session.get_modelmeta().custom_metadata_map
         if METADATA_KEY not in custom:
             raise ModelError(f"{path}: no '{METADATA_KEY}' metadata (export the model with 'radar-diffusion export')")
@@ -290,6 +284,7 @@ class _OnnxBEVModel:
             "model_path": str(self.model_path),
             "model_sha256": self.model_sha256,
             "provider": self.provider,
+            "provider_spec": self.provider_spec,
             "threads": self.threads,
             **{
                 k: v
@@ -392,4 +387,5 @@ __all__ = [
     "load_runner",
     "read_metadata",
     "resolve_providers",
+    "ProviderError",
 ]

@@ -122,10 +122,12 @@ class RadarDiffusionNode(Node):
         self.worker = threading.Thread(target=self._work, name="radar_diffusion_worker", daemon=True)
         self.worker.start()
         meta = self.runner.metadata
+        for warning in self.runner.provider_warnings:
+            self.get_logger().warning(f"execution_providers: {warning}")
         qos = self.subscription.qos_profile
         self.get_logger().info(
             f"model {self.runner.model_path.name} ({meta.kind}, preset {meta.preset}, history {meta.history_frames}, "
-            f"sha256 {self.runner.model_sha256[:12]}) on {self.runner.provider}; grid {self.grid.shape} to "
+            f"sha256 {self.runner.model_sha256[:12]}) on {self.runner.provider_spec}; grid {self.grid.shape} to "
             f"{self.grid.max_range_m:g} m; subscribed to {self.subscription.topic_name} "
             f"({qos.reliability.name.lower()}, depth {qos.depth}); publishing {self.cloud_publisher.topic_name}"
         )

@@ -327,8 +327,9 @@ NODE_PARAMETERS = ParameterTable(
         Spec(
             "execution_providers",
             ["CPUExecutionProvider"],
-            "onnxruntime execution providers in order of preference, e.g. [TensorrtExecutionProvider, "
-            "CUDAExecutionProvider, CPUExecutionProvider]; unavailable ones are skipped",
+            "onnxruntime execution providers in order of preference, each NAME[:KEY=VALUE,...], e.g. "
+            "[OpenVINOExecutionProvider:precision=bf16, CPUExecutionProvider]; unavailable ones are skipped with a "
+            "warning",
         ),
         Spec(
             "threads",
