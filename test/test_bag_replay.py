@@ -297,12 +297,19 @@ def bag20(tmp_path_factory):
 
 
 def replay_into_fresh_node(bag, namespace: str, tmp_path, *extra) -> tuple[list, subprocess.CompletedProcess]:
-    """Start a node and, at the same moment, a replay that waits for it; returns the clouds and the replay."""
+    """Start a node, and once its cloud publisher is seen, a replay that waits for its subscription; returns the clouds and the replay."""
+    from node_helpers import wait_until
+
     from radar_diffusion_ros.ros.streaming import NodeProcess
 
     node = NodeProcess(ros_args=["-r", f"__ns:={namespace}"], log_path=tmp_path / "node.log")
     client = StreamClient(name="fresh_node_client", namespace=namespace)
     try:
+        # The collector must see the node's cloud publisher before cloud 0 is published (a reliable,
+        # volatile publisher keeps nothing for late joiners); the replay, a new process, still has to
+        # discover the node's subscription itself, which is what --wait-for-subscribers is for.
+        cloud_topic = f"{namespace}/dense_points"
+        assert wait_until(lambda: client.node.count_publishers(cloud_topic) > 0, 120), node.log()
         result = replay(bag, "--remap", f"/dca_node/data_cube:={namespace}/dca_node/data_cube", *extra, timeout=180)
         client.wait_for_clouds(1000, 3.0)  # the last frame's cloud
         return list(client.collected.clouds), result

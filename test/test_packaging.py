@@ -35,6 +35,9 @@ PYTHON_DEPENDENCIES = {
 }
 # Brought by rosbags (its compressed-chunk readers), used by the bag salvage.
 PROVIDED_BY = {"lz4": "rosbags", "backports": "rosbags"}
+# Imported only when asked for (execution_providers naming OpenVINO): no rosdep key, a pip install
+# the README documents; requirements.txt installs it on x86_64 Linux.
+OPTIONAL_RUNTIME = {"onnxruntime_ep_openvino": "onnxruntime-ep-openvino"}
 TRAINING_ONLY = {"torch", "onnx", "matplotlib", "contourpy", "pypatchworkpp", "psutil", "yaml"}
 
 
@@ -126,7 +129,7 @@ def test_package_xml_exec_depends_are_exactly_what_the_runtime_imports():
         if kw.arg == "package" and isinstance(kw.value, ast.Constant)
     } - {"radar_diffusion_ros"}
     needed = set()
-    for module in (modules | launch_imports) - set(PROVIDED_BY):
+    for module in (modules | launch_imports) - set(PROVIDED_BY) - set(OPTIONAL_RUNTIME):
         needed.add(PYTHON_DEPENDENCIES[module][0] if module in PYTHON_DEPENDENCIES else module)
     needed |= set(REPLAYED_MESSAGE_PACKAGES) | launched
     declared = package_depends()["exec_depend"]
@@ -155,7 +158,8 @@ def requirement_names(path: Path) -> set[str]:
 def test_runtime_requirements_are_separate_from_training_and_development():
     runtime = requirement_names(ROOT / "requirements.txt")
     pip_modules = runtime_imports() & set(PYTHON_DEPENDENCIES)
-    assert {PYTHON_DEPENDENCIES[m][1].lower() for m in pip_modules} == runtime
+    optional = {OPTIONAL_RUNTIME[m] for m in runtime_imports() & set(OPTIONAL_RUNTIME)}
+    assert {PYTHON_DEPENDENCIES[m][1].lower() for m in pip_modules} | optional == runtime
     train = requirement_names(ROOT / "requirements-train.txt")
     assert {"torch", "onnx", "matplotlib"} <= train and not train & runtime
     assert "-r requirements.txt" in (ROOT / "requirements-train.txt").read_text()
