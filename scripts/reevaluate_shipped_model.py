@@ -50,15 +50,11 @@ def stamp_metadata(path: Path, updates: dict) -> dict:
     entry = next(p for p in model.metadata_props if p.key == METADATA_KEY)
     metadata = json.loads(entry.value)
     training = metadata.get("training", {})
-    for key in ("checkpoint", "dataset"):
-        if isinstance(training.get(key), str) and training[key].startswith("/"):
-            training[key] = (
-                Path(training[key]).name
-                if key == "dataset"
-                else Path(training[key]).parent.name + "/" + Path(training[key]).name
-            )
-    if isinstance(metadata.get("teacher"), dict) and str(metadata["teacher"].get("checkpoint", "")).startswith("/"):
-        metadata["teacher"]["checkpoint"] = Path(metadata["teacher"]["checkpoint"]).name
+    teacher = metadata.get("teacher") if isinstance(metadata.get("teacher"), dict) else {}
+    for record, key, keep in ((training, "checkpoint", 2), (training, "dataset", 1), (teacher, "path", 2)):
+        value = record.get(key)
+        if isinstance(value, str) and value.startswith("/"):
+            record[key] = "/".join(Path(value).parts[-keep:])  # no paths of the training machine
     metadata.update(updates)
     entry.value = json.dumps(metadata)
     onnx.save(model, str(path))
