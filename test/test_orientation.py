@@ -202,7 +202,9 @@ def test_check_orientation_picks_the_simulated_mounting(mounted_recordings, case
     assert main(["check-orientation", str(run), "--out", str(tmp_path), "--array-orientation", truth]) == 0
     report = capsys.readouterr().out
     assert f"the configured mounting '{truth}' fits" in report and "Chamfer ratio" in report
-    result = json.loads((tmp_path / "check_orientation.json").read_text())
+    result = json.loads(
+        (tmp_path / "check_orientation.json").read_text(), parse_constant=lambda c: pytest.fail(f"not strict JSON: {c}")
+    )
     assert result["best"] == truth and result["frames"] >= 5  # of 6 (one may have no scan within 50 ms)
     assert result["chamfer_ratio"] > 1.5, result["chamfer_ratio"]
     assert result["chamfer_frame_share"] == result["correlation_frame_share"] == 1.0

@@ -116,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
         title=f"{args.recording.name}: one frame both ways",
     )
     (args.out / "check_orientation.json").write_text(
-        json.dumps({"recording": str(args.recording), **verdict.to_dict()}, indent=2, default=_json_number)
+        json.dumps(_finite({"recording": str(args.recording), **verdict.to_dict()}), indent=2)
     )
     _print_report(args, verdict, figure)
     if verdict.best is None:
@@ -148,8 +148,15 @@ def _heatmap_at(heatmaps, stamp_ns: int, tolerance_ns: int = 5_000_000):
     return heatmaps.heatmap(index)
 
 
-def _json_number(value):
-    return None if isinstance(value, float) and not math.isfinite(value) else value
+def _finite(value):
+    """NaN and infinities as null, so the report is strict JSON."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _print_report(args, verdict, figure: Path) -> None:

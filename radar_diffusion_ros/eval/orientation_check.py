@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..grid import PolarGrid
-from ..radar.adc import samples_to_cube
 from ..radar.cfar import OSCFARDetector
 from ..radar.config import RadarConfig
 from ..radar.orientation import ArrayOrientation
@@ -140,9 +139,6 @@ class OrientationChecker:
             views.cfar_points[name] = points
         self.frames += 1
         return views
-
-    def add_samples(self, samples: np.ndarray, waveform, bev: np.ndarray, lidar_points=None) -> FrameViews:
-        return self.add_frame(samples_to_cube(samples, waveform), bev, lidar_points)
 
     def verdict(self) -> OrientationVerdict:
         a, b = self.scores[self.configured], self.scores[ArrayOrientation(self.configured).mirrored.name]

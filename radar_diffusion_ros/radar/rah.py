@@ -5,7 +5,10 @@ Doppler FFT with TDM-MIMO velocity compensation, beamforming over the virtual ar
 last 5 % of range bins zeroed, power summed over elevation and Doppler, divided by its 30th
 percentile, ``10 log10(P + 1)``, min-max scaled) with these changes:
 
-* Antenna coupling is subtracted after the range FFT (ColoRadar's ``coupling_calib.txt``).
+* Antenna coupling is subtracted after the range FFT (ColoRadar's ``coupling_calib.txt``, whose
+  entry k belongs to range bin k + 1: ARPG drops the DC bin first).
+* The azimuth sign comes from the array's mounting (``RadarConfig.orientation``,
+  ``radar/orientation.py``; ColoRadar's by default), so the RAH is in the radar frame either way.
 * Beamforming uses the per-range-bin spatial covariance ``R_k = sum_d y_kd y_kd^H`` of the
   Doppler-compensated virtual-array snapshots. The Bartlett power ``a(theta)^H R_k a(theta)`` is
   exactly the power of the angle FFT summed over Doppler bins, at about a tenth of the cost.
