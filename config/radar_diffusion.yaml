@@ -31,7 +31,7 @@
 
     # Model (empty: the packaged default consistency model)
     model_path: ""
-    execution_providers: [CPUExecutionProvider]   # e.g. [TensorrtExecutionProvider, CUDAExecutionProvider, CPUExecutionProvider]
+    execution_providers: [CPUExecutionProvider]   # e.g. ["OpenVINOExecutionProvider:precision=bf16", CPUExecutionProvider]
     threads: 1                                # onnxruntime intra-op threads: 1 leaves a core of a 2-core computer to
                                               # DDS and the RAH (benchmark-node: lower and steadier p95 than 2)
     spin_wait: false                          # true: onnxruntime threads spin between operators (only with idle cores)
@@ -41,6 +41,8 @@
     waveform_cfg: ""
     antenna_cfg: ""
     coupling_calib: ""                        # "none" disables coupling removal
+    array_orientation: coloradar              # how the array is mounted: coloradar (ColoRadar rig) | ti_upright
+                                              # (its mirror); radar-diffusion check-orientation <recording> tells
 
     # Run-time tunables
     # threshold: BEV probability for a point; not set here, so the model's own (tuned on its training
