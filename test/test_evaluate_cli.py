@@ -102,6 +102,10 @@ def test_evaluate_rejects_bad_arguments_with_a_message(dataset, tmp_path, capsys
     assert "--num-samples" in capsys.readouterr().err
     assert main(["evaluate", "--dataset", str(tmp_path / "missing"), "--out", str(tmp_path / "b"), "--quiet"]) == 2
     assert "missing" in capsys.readouterr().err
+    upright = export_tiny_model(tmp_path / "upright.onnx", array_orientation="ti_upright")
+    assert main(["evaluate", "--dataset", str(dataset), "--model", str(upright), "--no-teacher", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "mounted 'ti_upright'" in err[0] and "'coloradar'" in err[0], err
 
 
 def test_cfar_params_take_a_json_string_or_a_file(dataset, tmp_path):

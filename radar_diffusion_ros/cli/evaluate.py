@@ -143,6 +143,12 @@ def run(args: argparse.Namespace) -> int:
     for runner in [model, *compared]:
         for warning in runner.provider_warnings:
             print(f"warning: {warning}")
+    trained = model.metadata.array_orientation
+    if trained is not None and trained != split.meta.array_orientation:
+        raise CliError(
+            f"the model was trained on recordings mounted '{trained}', the dataset's radar is "
+            f"'{split.meta.array_orientation}' (dataset.json array_orientation): use a model of that mounting"
+        )
     if not model.metadata.grid.matches(grid):
         raise CliError(f"model grid {model.metadata.grid} does not match the dataset grid {grid}")
     extra["model"] = _describe(model)
