@@ -17,6 +17,7 @@ from .grid import PolarGrid
 from .radar.adc import RadarFrameError, frame_from_message, samples_to_cube
 from .radar.cfar import OSCFARDetector
 from .radar.config import RadarConfig, Waveform
+from .radar.orientation import model_mounting_mismatch
 from .radar.rah import RAHBuilder, RAHParams
 
 STAGES = ("decode", "rah", "inference", "points")
@@ -77,14 +78,9 @@ class RadarPipeline:
                 f"the model's grid reaches {self.grid.max_range_m:g} m, beyond the radar's unambiguous range "
                 f"{config.waveform.max_range_m:.2f} m ({config.waveform.source})"
             )
-        trained_orientation = getattr(meta, "array_orientation", None)
-        if trained_orientation is not None and trained_orientation != config.orientation.name:
-            raise PipelineSettingsError(
-                f"the model was trained on recordings of a radar mounted '{trained_orientation}', but this radar is "
-                f"configured as array_orientation '{config.orientation.name}': set array_orientation to "
-                f"'{trained_orientation}' if that is your rig (radar-diffusion check-orientation tells), or use a model "
-                "trained on your mounting"
-            )
+        mismatch = model_mounting_mismatch(getattr(meta, "array_orientation", None), config.orientation.name)
+        if mismatch:
+            raise PipelineSettingsError(mismatch)
         rah_params = RAHParams.from_dict(getattr(meta, "rah_params", {}) or {})
         if config.coupling is None and rah_params.remove_coupling:
             rah_params = replace(rah_params, remove_coupling=False)

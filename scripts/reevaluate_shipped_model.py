@@ -27,21 +27,13 @@ import json
 import re
 from pathlib import Path
 
-import numpy as np
 import onnx
 
 from radar_diffusion_ros import resources
 from radar_diffusion_ros.cli.model_card import targets
 from radar_diffusion_ros.data.dataset import read_meta
 from radar_diffusion_ros.eval.evaluate import portable_path
-from radar_diffusion_ros.eval.spot_check import (
-    choose_frames,
-    dataset_rows,
-    evaluate_rows,
-    pack_bev,
-    provenance_record,
-    regenerate,
-)
+from radar_diffusion_ros.eval.spot_check import spot_check
 from radar_diffusion_ros.model.runner import METADATA_KEY, ConsistencyRunner, EDMRunner
 
 
@@ -86,25 +78,8 @@ def main() -> int:
     model = ConsistencyRunner(models / "default_cd.onnx")
     teacher = EDMRunner(models / "default_edm.onnx")
 
-    record = provenance_record(meta)
-    frames = choose_frames(meta)
-    samples, rahs = regenerate(record, frames)
-    stored, bevs = dataset_rows(args.dataset, frames)
-    if not np.array_equal(rahs, stored):
-        raise SystemExit(f"regenerated RAHs differ from {args.dataset}'s rows")
     cfar_params = report["cfar"]["params"]
-    spot = evaluate_rows(
-        samples,
-        rahs,
-        bevs,
-        meta.grid,
-        meta.rah_params,
-        cfar_params,
-        model,
-        teacher,
-        args.teacher_steps,
-        array_orientation=meta.array_orientation,
-    )
+    spot = spot_check(args.dataset, meta, cfar_params, model, teacher, args.teacher_steps)
     summary = report["summary"]
     training_dataset = dict(old["dataset"], path=Path(old["dataset"]["path"]).name)
     evaluation = {
@@ -117,14 +92,7 @@ def main() -> int:
         "training_dataset": training_dataset,
         "test_split": summary,
         "cfar": {"params": cfar_params, "tuning": dict(old["cfar"], params=None, note="tuned at training time")},
-        "spot_check": {
-            "record": record,
-            "frames": frames,
-            "bev_targets": [pack_bev(b) for b in bevs],
-            "teacher_steps": args.teacher_steps,
-            "cfar_params": cfar_params,
-            "metrics": spot,
-        },
+        "spot_check": spot,
         "previous_evaluation": {
             "array_orientation": "ti_upright",
             "dataset": training_dataset,
@@ -170,11 +138,12 @@ mounting (`array_orientation: coloradar`).
         flags=re.S,
     )
     rows = "\n".join(
-        f"| {name} | {m['chamfer_m']:.3f} | {m['hausdorff_m']:.3f} | {m['f_score']:.3f} |" for name, m in spot.items()
+        f"| {name} | {m['chamfer_m']:.3f} | {m['hausdorff_m']:.3f} | {m['f_score']:.3f} |"
+        for name, m in spot["metrics"].items()
     )
     spot_section = f"""## Spot check (reproducible without the dataset)
 
-{len(frames)} test frames (the first test sequence of each scene kind, every 20th frame): their radar frames and
+{len(spot["frames"])} test frames (the first test sequence of each scene kind, every 20th frame): their radar frames and
 RAHs are simulated again, bit for bit, from the dataset's seeds (ColoRadar mounting), their BEV targets are in
 evaluation.json; `test/test_model_card.py` regenerates them and checks these numbers.
 

@@ -132,7 +132,9 @@ def test_a_model_of_another_mounting_is_refused_with_one_line(tmp_path):
     path = export_tiny_model(tmp_path / "upright.onnx", array_orientation="ti_upright")
     runner = load_runner(path)
     assert runner.metadata.array_orientation == "ti_upright"
-    with pytest.raises(PipelineSettingsError, match="mounted 'ti_upright'.*array_orientation 'coloradar'") as info:
+    with pytest.raises(
+        PipelineSettingsError, match="mounted 'ti_upright', but this radar is mounted 'coloradar'"
+    ) as info:
         RadarPipeline(runner, CONFIG)
     assert "\n" not in str(info.value)
     RadarPipeline(runner, CONFIG.with_orientation("ti_upright"))

@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     from ..model.threshold import tune_threshold
     from ..radar.cfar import OSCFARDetector
     from ..radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
+    from ..radar.orientation import model_mounting_mismatch
     from ..radar.rah import RAHBuilder, RAHParams
 
     if args.num_samples < 1:
@@ -143,12 +144,9 @@ def run(args: argparse.Namespace) -> int:
     for runner in [model, *compared]:
         for warning in runner.provider_warnings:
             print(f"warning: {warning}")
-    trained = model.metadata.array_orientation
-    if trained is not None and trained != split.meta.array_orientation:
-        raise CliError(
-            f"the model was trained on recordings mounted '{trained}', the dataset's radar is "
-            f"'{split.meta.array_orientation}' (dataset.json array_orientation): use a model of that mounting"
-        )
+    mismatch = model_mounting_mismatch(model.metadata.array_orientation, split.meta.array_orientation)
+    if mismatch:
+        raise CliError(f"{dataset}: {mismatch}")
     if not model.metadata.grid.matches(grid):
         raise CliError(f"model grid {model.metadata.grid} does not match the dataset grid {grid}")
     extra["model"] = _describe(model)

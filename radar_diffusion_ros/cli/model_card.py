@@ -62,11 +62,10 @@ def targets(summary: dict, cd_name: str, edm_name: str | None) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
 
     from ..data.dataset import DatasetError, read_meta
     from ..eval.evaluate import portable_path
-    from ..eval.spot_check import choose_frames, dataset_rows, evaluate_rows, pack_bev, provenance_record, regenerate
+    from ..eval.spot_check import spot_check
     from ..model.runner import ConsistencyRunner, EDMRunner, ModelError
 
     recipe_path = args.run / "recipe.json"
@@ -93,27 +92,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from None
 
     cfar_params = report["cfar"]["params"]
-    record = provenance_record(meta)
-    frames = choose_frames(meta)
-    print(f"spot check: regenerating {len(frames)} test frames from the dataset's seeds ...", flush=True)
-    samples, rahs = regenerate(record, frames)
-    stored_rahs, bevs = dataset_rows(args.dataset, frames)
-    if not np.array_equal(rahs, stored_rahs):
-        raise CliError(
-            f"regenerated RAHs differ from {args.dataset}'s rows (max {np.abs(rahs.astype(float) - stored_rahs).max():.4f})"
-        )
-    spot = evaluate_rows(
-        samples,
-        rahs,
-        bevs,
-        meta.grid,
-        meta.rah_params,
-        cfar_params,
-        model,
-        teacher,
-        args.teacher_steps,
-        array_orientation=meta.array_orientation,
-    )
+    print("spot check: regenerating test frames from the dataset's seeds ...", flush=True)
+    try:
+        spot = spot_check(args.dataset, meta, cfar_params, model, teacher, args.teacher_steps)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     summary = report["summary"]
     cd_name = "CD (1 step)" if "CD (1 step)" in summary else next(k for k in summary if k.startswith("CD"))
     multi_names = [k for k in summary if k.startswith("CD (1 step, mean of")]
@@ -126,14 +109,7 @@ def run(args: argparse.Namespace) -> int:
         },
         "test_split": summary,
         "cfar": report["cfar"],
-        "spot_check": {
-            "record": record,
-            "frames": frames,
-            "bev_targets": [pack_bev(b) for b in bevs],
-            "teacher_steps": args.teacher_steps,
-            "cfar_params": cfar_params,
-            "metrics": spot,
-        },
+        "spot_check": spot,
         "model_sha256": model.model_sha256,
         "teacher_sha256": teacher.model_sha256,
     }
@@ -222,14 +198,14 @@ def run(args: argparse.Namespace) -> int:
         "",
         "## Spot check (reproducible without the dataset)",
         "",
-        f"{len(frames)} test frames (the first test sequence of each scene kind, every 20th frame): their radar frames and",
+        f"{len(spot['frames'])} test frames (the first test sequence of each scene kind, every 20th frame): their radar frames and",
         "RAHs are simulated again, bit for bit, from the dataset's seeds, their BEV targets are in evaluation.json;",
         "`test/test_model_card.py` regenerates them and checks these numbers.",
         "",
         "| method | CD (m) | HD (m) | F-score |",
         "| --- | ---: | ---: | ---: |",
     ]
-    for name, s in spot.items():
+    for name, s in spot["metrics"].items():
         lines.append(f"| {name} | {_fmt(s['chamfer_m'])} | {_fmt(s['hausdorff_m'])} | {_fmt(s['f_score'])} |")
     lines += [
         "",

@@ -182,3 +182,39 @@ def evaluate_rows(
             points = grid.image_to_points(probability, teacher_runner.metadata.threshold)
             metrics[teacher_name].append(frame_metrics(points[:, :2], truth))
     return {name: summarize(values).to_dict() for name, values in metrics.items()}
+
+
+def spot_check(root, meta, cfar_params: dict, model_runner, teacher_runner, teacher_steps: int) -> dict:
+    """The ``spot_check`` entry of ``evaluation.json`` for a simulated dataset: test frames chosen,
+    regenerated from its seeds (their RAHs must equal the stored rows), and scored.
+
+    Raises ValueError when the regenerated RAHs differ from the dataset's.
+    """
+    record = provenance_record(meta)
+    frames = choose_frames(meta)
+    samples, rahs = regenerate(record, frames)
+    stored_rahs, bevs = dataset_rows(root, frames)
+    if not np.array_equal(rahs, stored_rahs):
+        raise ValueError(
+            f"regenerated RAHs differ from {root}'s rows (max {np.abs(rahs.astype(float) - stored_rahs).max():.4f})"
+        )
+    metrics = evaluate_rows(
+        samples,
+        rahs,
+        bevs,
+        meta.grid,
+        meta.rah_params,
+        cfar_params,
+        model_runner,
+        teacher_runner,
+        teacher_steps,
+        array_orientation=meta.array_orientation,
+    )
+    return {
+        "record": record,
+        "frames": frames,
+        "bev_targets": [pack_bev(b) for b in bevs],
+        "teacher_steps": teacher_steps,
+        "cfar_params": cfar_params,
+        "metrics": metrics,
+    }

@@ -108,9 +108,22 @@ class ArrayOrientation:
         }
 
 
+def model_mounting_mismatch(trained: str | None, configured: str) -> str | None:
+    """Why a model trained on recordings mounted ``trained`` must not run on a radar mounted ``configured``
+    (None: it may; models exported before the setting existed carry no mounting and are accepted)."""
+    if trained is None or trained == configured:
+        return None
+    return (
+        f"the model was trained on recordings of a radar mounted '{trained}', but this radar is mounted "
+        f"'{configured}' (array_orientation): set array_orientation to '{trained}' if that is your rig "
+        "(radar-diffusion check-orientation tells), or use a model trained on your mounting"
+    )
+
+
 __all__ = [
     "ARRAY_ORIENTATIONS",
     "DEFAULT_ARRAY_ORIENTATION",
     "ArrayOrientation",
     "ArrayOrientationError",
+    "model_mounting_mismatch",
 ]
