@@ -118,6 +118,8 @@ def export_model(
             output_names=[OUTPUT_NAME],
             dynamic_axes={name: {0: "batch"} for name in (*INPUT_NAMES, OUTPUT_NAME)},
         )
+    # torch's exporter can leave the model in training mode: dropout would then spoil the parity check.
+    model.eval()
     proto = onnx.load(str(tmp))
     metadata = dict(metadata, opset=opset)
     if check:
@@ -142,6 +144,7 @@ def parity_error(model: nn.Module, onnx_path: str, shape: tuple[int, int], sigma
     import onnxruntime as ort
 
     cfg = model.net.config
+    model.eval()
     sigmas = sigmas or [model.config.sigma_min, 0.02, 0.5, 2.0, 10.0, model.config.sigma_max]
     session = ort.InferenceSession(onnx_path, providers=["CPUExecutionProvider"])
     g = torch.Generator().manual_seed(seed)
@@ -197,6 +200,8 @@ def export_checkpoint(
         "precision": checkpoint.get("precision", "fp32"),
         "source_revision": checkpoint.get("source_revision", "unknown"),
     }
+    if checkpoint.get("initialized_from"):
+        training["initialized_from"] = checkpoint["initialized_from"]
     extra = {
         "array_orientation": dataset.get("array_orientation", LEGACY_ARRAY_ORIENTATION),
         "rah_params": dataset.get("rah_params", {}),
