@@ -61,6 +61,29 @@ def targets(summary: dict, cd_name: str, edm_name: str | None) -> list[str]:
     return lines
 
 
+def cfar_tuning_lines(cfar: dict) -> list[str]:
+    """The model card's OS-CFAR tuning section: the chosen parameters and the top 8 of the grid."""
+    tuning, best = cfar.get("tuning", {}), cfar["params"]
+    lines = [
+        "### OS-CFAR tuning",
+        "",
+        f"Grid search over `rd_threshold_scale` x `az_threshold_scale` ({len(tuning.get('candidates', []))} candidates) on "
+        f"{tuning.get('frames')} training frames with stored ADC, best mean F-score: rd_threshold_scale = {best['rd_threshold_scale']}, "
+        f"az_threshold_scale = {best['az_threshold_scale']} (reference defaults 8 and 6).",
+        "",
+        "| rd scale | az scale | F-score | CD (m) | HD (m) |",
+        "| ---: | ---: | ---: | ---: | ---: |",
+    ]
+    candidates = sorted(
+        tuning.get("candidates", []), key=lambda c: -(c["f_score"] if c["f_score"] == c["f_score"] else -1)
+    )[:8]
+    for c in candidates:
+        lines.append(
+            f"| {c['params']['rd_threshold_scale']} | {c['params']['az_threshold_scale']} | {_fmt(c['f_score'])} | {_fmt(c['chamfer_m'])} | {_fmt(c['hausdorff_m'])} |"
+        )
+    return lines + ["", "(top 8 of the grid by F-score; all in evaluation.json)", ""]
+
+
 def run(args: argparse.Namespace) -> int:
 
     from ..data.dataset import DatasetError, read_meta
@@ -121,8 +144,7 @@ def run(args: argparse.Namespace) -> int:
         hours = seconds / 3600 if seconds else float("nan")
     table = (args.evaluation / "table.md").read_text()
     md = model.metadata
-    tuning = report["cfar"].get("tuning", {})
-    best = report["cfar"]["params"]
+    lineage = (md.raw.get("teacher") or {}).get("initialized_from")
     lines = [
         "# Default model: one-step consistency model (small preset), distilled from an EDM teacher",
         "",
@@ -141,6 +163,15 @@ def run(args: argparse.Namespace) -> int:
         ),
         f"| training data | simulated ColoRadar-like dataset, {recipe.get('dataset', {}).get('frames')} training frames (hallway, lab, classroom, mine, outdoor), sha256 {str(recipe.get('dataset', {}).get('sha256'))[:16]}... |",
         f"| teacher | EDM, {recipe['recipe']['teacher_steps']} steps, batch {recipe['recipe']['batch_size']}, RAdam lr {recipe['recipe']['teacher_lr']}, EMA {recipe['recipe']['ema_decay']} |",
+        *(
+            [
+                f"| teacher initialized from | {lineage['name']} (sha256 {lineage['sha256'][:16]}..., {lineage['total_steps']} steps "
+                f"before, {lineage['total_elapsed_s'] / 3600:.1f} h, {lineage['precision']}): total teacher compute "
+                f"{lineage['total_steps'] + recipe['recipe']['teacher_steps']} steps |"
+            ]
+            if lineage
+            else []
+        ),
         f"| distillation | consistency distillation, N = {recipe['recipe']['num_scales']}, Heun teacher step, target EMA {recipe['recipe']['target_ema']}, {recipe['recipe']['distill_steps']} steps, lr {recipe['recipe']['distill_lr']}, L2 distance |",
         f"| loss used | {md.loss or md.training.get('loss_used', 'see metadata')} (no LPIPS weights available here; see docs/model.md) |",
         f"| hardware and time | {args.hardware or platform.machine() + ' CPU, 2 cores, no GPU'}; {hours:.1f} h wall clock for training (teacher + distillation) |",
@@ -176,26 +207,9 @@ def run(args: argparse.Namespace) -> int:
                 "",
             )
         ),
-        "### OS-CFAR tuning",
-        "",
-        f"Grid search over `rd_threshold_scale` x `az_threshold_scale` ({len(tuning.get('candidates', []))} candidates) on "
-        f"{tuning.get('frames')} training frames with stored ADC, best mean F-score: rd_threshold_scale = {best['rd_threshold_scale']}, "
-        f"az_threshold_scale = {best['az_threshold_scale']} (reference defaults 8 and 6).",
-        "",
-        "| rd scale | az scale | F-score | CD (m) | HD (m) |",
-        "| ---: | ---: | ---: | ---: | ---: |",
+        *cfar_tuning_lines(report["cfar"]),
     ]
-    candidates = sorted(
-        tuning.get("candidates", []), key=lambda c: -(c["f_score"] if c["f_score"] == c["f_score"] else -1)
-    )[:8]
-    for c in candidates:
-        lines.append(
-            f"| {c['params']['rd_threshold_scale']} | {c['params']['az_threshold_scale']} | {_fmt(c['f_score'])} | {_fmt(c['chamfer_m'])} | {_fmt(c['hausdorff_m'])} |"
-        )
     lines += [
-        "",
-        "(top 8 of the grid by F-score; all in evaluation.json)",
-        "",
         "## Spot check (reproducible without the dataset)",
         "",
         f"{len(spot['frames'])} test frames (the first test sequence of each scene kind, every 20th frame): their radar frames and",

@@ -70,6 +70,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mse-weight", type=float, default=0.8, help="weight of the MSE term when LPIPS is used (default 0.8)"
     )
     parser.add_argument("--lpips-weight", type=float, default=0.2, help="weight of the LPIPS term (default 0.2)")
+    parser.add_argument(
+        "--init-weights",
+        default=None,
+        metavar="MODEL",
+        help="start from an exported EDM model (.onnx, e.g. the shipped default_edm.onnx) or an EDM checkpoint.pt "
+        "instead of random weights: fine-tune it on --dataset (same preset and grid)",
+    )
 
 
 def config_from_args(args: argparse.Namespace, mode: str, **extra):
@@ -122,5 +129,6 @@ def run(args: argparse.Namespace) -> int:
         mse_weight=args.mse_weight,
         lpips_weight=args.lpips_weight,
         dropout=args.dropout,
+        init_weights=args.init_weights,
     )
     return run_training(config, not args.no_progress)

@@ -52,6 +52,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"dropout of the EDM teacher (default {d.teacher_dropout})",
     )
     parser.add_argument(
+        "--init-teacher",
+        default=None,
+        metavar="MODEL",
+        help="fine-tune the teacher from an EDM model (.onnx, e.g. radar_diffusion_ros/models/default_edm.onnx) "
+        "or checkpoint instead of starting from random weights; its steps count in the recorded compute",
+    )
+    parser.add_argument(
         "--num-scales", type=int, default=d.num_scales, help=f"Karras discretisation N (default {d.num_scales})"
     )
     parser.add_argument(
@@ -82,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         distill_lr=args.distill_lr,
         ema_decay=args.ema_decay,
         teacher_dropout=args.teacher_dropout,
+        init_teacher=args.init_teacher,
         num_scales=args.num_scales,
         lpips_weights=args.lpips_weights,
         seed=args.seed,

@@ -49,6 +49,7 @@ class Recipe:
     precision: str = "auto"
     preset: str = "small"
     device: str = "auto"
+    init_teacher: str | None = None  # fine-tune the teacher from this EDM model (.onnx) or checkpoint
     threshold_frames: int = 200  # training frames for the consistency model's threshold (the teacher: 24)
 
     def teacher_config(self) -> TrainConfig:
@@ -60,6 +61,7 @@ class Recipe:
             history_frames=self.history_frames,
             steps=self.teacher_steps,
             dropout=self.teacher_dropout,
+            init_weights=self.init_teacher,
             batch_size=self.batch_size,
             lr=self.teacher_lr,
             ema_decay=self.ema_decay,

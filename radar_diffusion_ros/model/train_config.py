@@ -9,7 +9,7 @@ MODES = ("edm", "cd")
 PRECISIONS = ("auto", "fp32", "bf16", "fp16")
 DEFAULT_DROPOUT = {"edm": 0.1, "cd": 0.0}
 # What runs saved before a setting existed used; their checkpoints lack it.
-LEGACY_VALUES = {"dropout": 0.0, "clamp_teacher": False, "precision": "fp32"}
+LEGACY_VALUES = {"dropout": 0.0, "clamp_teacher": False, "precision": "fp32", "init_weights": None}
 # Settings that may change when a run is resumed; every other one must match the checkpoint.
 RESUMABLE_CHANGES = {
     "steps",
@@ -63,6 +63,8 @@ class TrainConfig:
     distance: str = "auto"
     # Clamp the teacher's denoised estimates to the data range in the distillation's Heun step.
     clamp_teacher: bool = True
+    # EDM only: start from these weights (an exported EDM model .onnx or an EDM checkpoint.pt): fine-tuning.
+    init_weights: str | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -81,6 +83,8 @@ class TrainConfig:
         for name in ("ema_decay", "target_ema"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise TrainingError(f"{name} must be in [0, 1), got {getattr(self, name)}")
+        if self.init_weights and self.mode != "edm":
+            raise TrainingError("init_weights starts an EDM teacher; distillation starts from its --teacher")
         if self.mode == "cd":
             if not self.teacher:
                 raise TrainingError("consistency distillation needs a teacher checkpoint (--teacher)")

@@ -263,6 +263,7 @@ class Trainer:
             "loss_used": self.loss_used,
             "dataset": {k: self.dataset_info[k] for k in ("path", "sha256", "frames")},
             "teacher": self.teacher_info,
+            "initialized_from": getattr(self, "initialized_from", None),
             "world_size": self.dist.world_size,
             "precision": self.precision,
             "source_revision": self.revision,

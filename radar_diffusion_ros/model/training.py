@@ -24,6 +24,8 @@ from .checkpoint import CHECKPOINT_FORMAT, build_model, dataset_identity, git_re
 from .consistency import ConsistencyFunction, consistency_distillation_loss
 from .distributed import DistInfo, init_distributed
 from .edm import DiffusionConfig, EDMDenoiser, edm_loss
+from .lpips import file_sha256
+from .onnx_weights import OnnxWeightsError, model_from_onnx
 from .train_config import MODES, TrainConfig, TrainingError
 from .trainer import Trainer, ema_update
 from .training_plots import plot_loss
@@ -47,7 +49,65 @@ class EDMTrainer(Trainer):
         except ValueError as exc:
             raise TrainingError(str(exc)) from None
         self.diffusion = DiffusionConfig()
-        return EDMDenoiser(UNet(self.net_config), self.diffusion)
+        model = EDMDenoiser(UNet(self.net_config), self.diffusion)
+        self.initialized_from = None
+        if cfg.init_weights and (cfg.restart or not self.checkpoint_path.exists()):
+            self.initialized_from = self._load_init_weights(model)
+        return model
+
+    def _load_init_weights(self, model: EDMDenoiser) -> dict:
+        """Copy an exported EDM model's or an EDM checkpoint's weights into ``model``; returns their lineage."""
+        path = Path(self.config.init_weights)
+        try:
+            if path.suffix == ".onnx":
+                source, metadata = model_from_onnx(path)
+                training = metadata.get("training", {})
+                kind, net_config, diffusion = metadata["kind"], source.net.config, source.config
+                grid, state = metadata["grid"], source.net.state_dict()
+                steps = int(metadata.get("steps", training.get("steps", 0)))
+                lineage, elapsed_s = training.get("initialized_from"), training.get("elapsed_s", 0.0)
+                precision = training.get("precision", "fp32")
+            else:
+                checkpoint = load_checkpoint(path)
+                kind, net_config = checkpoint["kind"], UNetConfig.from_dict(checkpoint["net_config"])
+                diffusion = DiffusionConfig.from_dict(checkpoint["diffusion"])
+                grid, state = checkpoint["dataset"]["grid"], checkpoint["ema"]
+                steps = int(checkpoint["step"])
+                lineage, elapsed_s = checkpoint.get("initialized_from"), checkpoint.get("elapsed_s", 0.0)
+                precision = checkpoint.get("precision", "fp32")
+        except OnnxWeightsError as exc:
+            raise TrainingError(f"--init-weights: {exc}") from None
+        if kind != "edm":
+            raise TrainingError(f"--init-weights {path}: is a {kind} model, the teacher starts from an EDM one")
+        mine, theirs = self.net_config.to_dict(), net_config.to_dict()
+        changed = [k for k in mine if k != "dropout" and mine[k] != theirs.get(k)]
+        if changed:
+            raise TrainingError(
+                f"--init-weights {path}: its network differs from preset {self.config.preset!r} in {', '.join(changed)}"
+            )
+        if not PolarGrid.from_dict(grid).matches(self.grid):
+            raise TrainingError(f"--init-weights {path}: trained on another grid than {self.config.dataset}")
+        noise = ("sigma_min", "sigma_max", "sigma_data", "rho")
+        if any(getattr(diffusion, k) != getattr(self.diffusion, k) for k in noise):
+            raise TrainingError(f"--init-weights {path}: its noise schedule differs from this trainer's")
+        model.net.load_state_dict(state)
+        total_steps = steps + int((lineage or {}).get("total_steps", 0))
+        total_s = float(elapsed_s) + float((lineage or {}).get("total_elapsed_s", 0.0))
+        return {
+            "name": path.name,
+            "sha256": file_sha256(path),
+            "steps": steps,
+            "precision": precision,
+            "elapsed_s": round(float(elapsed_s), 1),
+            "total_steps": total_steps,
+            "total_elapsed_s": round(total_s, 1),
+        }
+
+    def _extra_state(self) -> dict:
+        return {"initialized_from": self.initialized_from}
+
+    def _load_extra_state(self, checkpoint: dict) -> None:
+        self.initialized_from = checkpoint.get("initialized_from")
 
     def _set_up_loss(self) -> str:
         cfg = self.config
@@ -104,6 +164,9 @@ class CDTrainer(Trainer):
             "loss_used": teacher_ckpt["loss_used"],
             "dataset_sha256": teacher_ckpt["dataset"]["sha256"],
             "source_revision": teacher_ckpt.get("source_revision", "unknown"),
+            "elapsed_s": round(float(teacher_ckpt.get("elapsed_s", 0.0)), 1),
+            "precision": teacher_ckpt.get("precision", "fp32"),
+            "initialized_from": teacher_ckpt.get("initialized_from"),
         }
         model = ConsistencyFunction(net, self.diffusion).to(self.dist.device)
         self.target = copy.deepcopy(model).requires_grad_(False)
