@@ -28,14 +28,17 @@ def tiny(tmp_path_factory):
     return export_tiny_model(tmp_path_factory.mktemp("providers") / "tiny.onnx", GRID)
 
 
-def _openvino_available() -> bool:
+def _openvino_state() -> str:
+    """``usable``, ``no_device`` (the plugin is installed but lists no CPU device here) or ``absent``."""
     if OPENVINO in ort.get_available_providers():
-        return True
+        return "usable"
     try:
         import onnxruntime_ep_openvino  # noqa: F401
     except ImportError:
-        return False
-    return True
+        return "absent"
+    resolve_providers(["openvino"], threads=1)  # registers the plugin
+    devices = [d for d in ort.get_ep_devices() if d.ep_name == OPENVINO]
+    return "usable" if devices else "no_device"
 
 
 def test_syntax_aliases_and_canonical_text():
@@ -94,17 +97,32 @@ def test_openvino_runs_when_installed_and_is_skipped_with_the_install_line_other
     reference = ConsistencyRunner(tiny, threads=1, seed=3).predict(rah).probability
     fp32 = ConsistencyRunner(tiny, providers=["openvino:precision=fp32", "cpu"], threads=1, seed=3)
     bf16 = ConsistencyRunner(tiny, providers=["OpenVINOExecutionProvider:precision=bf16,threads=1"], threads=1, seed=3)
-    if _openvino_available():
+    state = _openvino_state()
+    if state == "usable":
         assert fp32.provider == bf16.provider == OPENVINO and not fp32.provider_warnings
         assert bf16.provider_spec == "OpenVINOExecutionProvider:precision=bf16,threads=1"
         np.testing.assert_allclose(fp32.predict(rah).probability, reference, atol=1e-4)
         # bf16 keeps 8 mantissa bits: close to fp32, not equal (measured parity on the test split: README).
         assert np.abs(bf16.predict(rah).probability - reference).max() < 0.2
     else:
+        # Not installed: the install line; installed on a CPU the plugin lists no device for (e.g. AMD EPYC): that.
+        expected = "lists no OpenVINO CPU device on this CPU" if state == "no_device" else "onnxruntime-ep-openvino"
         for runner in (fp32, bf16):
             assert runner.provider == CPU
-            assert "onnxruntime-ep-openvino" in runner.provider_warnings[0]
+            assert any(expected in w for w in runner.provider_warnings), runner.provider_warnings
             np.testing.assert_array_equal(runner.predict(rah).probability, reference)
+
+
+def test_openvino_bf16_on_a_cpu_without_native_bf16_is_announced(monkeypatch):
+    import radar_diffusion_ros.model.providers as providers
+
+    present = _openvino_state() != "absent"  # a provider that is skipped anyway gets no precision note
+    for native in (True, False):
+        monkeypatch.setattr(providers, "cpu_has_native_bf16", lambda native=native: native)
+        warnings = resolve_providers(["openvino:precision=bf16", "cpu"], threads=1).warnings
+        announced = [w for w in warnings if "has no native bf16" in w and "runs the model in fp32" in w]
+        assert len(announced) == (0 if native or not present else 1), warnings
+        assert not [w for w in resolve_providers(["openvino:precision=fp32"], threads=1).warnings if "bf16" in w]
 
 
 def test_commands_take_providers_and_report_bad_ones_in_one_line(tiny, tmp_path, capsys):

@@ -97,11 +97,23 @@ def test_resume_across_precisions_keeps_fp32_weights(dataset, tmp_path):
     ]
 
 
-def test_benchmark_train_puts_fp32_and_bf16_side_by_side(capsys):
-    result = run_benchmark_train(steps=1, warmup=0, threads=1, shape=SHAPE, cases=(("small", 2),), progress=print)
+def test_benchmark_train_puts_fp32_and_bf16_side_by_side(capsys, monkeypatch):
+    import radar_diffusion_ros.model.benchmark_train as benchmark_train
+
+    kwargs = dict(steps=1, warmup=0, threads=1, shape=SHAPE, cases=(("small", 2),), progress=print)
+    result = run_benchmark_train(include_emulated=True, **kwargs)
     assert [r["precision"] for r in result["rows"]] == ["fp32", "bf16"]
     assert all(r["steps_per_s"] > 0 and r["n"] == 1 for r in result["rows"])
     table = format_table(result)
     assert "| small | " in table and "| fp32 |" in table and "| bf16 |" in table and "1.00 x" in table
+    assert result["device"].count("CPUs") == 1  # the CPU model is named: the numbers depend on it
+
+    # Without hardware bf16 the emulated row is left out by default, and the table says why.
+    monkeypatch.setattr(benchmark_train, "cpu_has_bf16", lambda: False)
+    result = run_benchmark_train(**kwargs)
+    assert [r["precision"] for r in result["rows"]] == ["fp32"]
+    assert "skipped: bf16: this CPU has no native bf16" in format_table(result)
+    monkeypatch.setattr(benchmark_train, "cpu_has_bf16", lambda: True)
+    assert [r["precision"] for r in run_benchmark_train(**kwargs)["rows"]] == ["fp32", "bf16"]
     assert cli_main(["benchmark-train", "--steps", "0"]) == 2
     assert "--steps must be >= 1" in capsys.readouterr().err

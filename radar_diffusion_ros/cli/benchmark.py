@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from ..hardware import describe_cpu
 from ..model.providers import PROVIDERS_HELP
 from . import CliError
 
@@ -220,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
         rclpy.shutdown(context=context)
 
     lines = [
-        f"Pipeline latency per ColoRadar frame (3 x 4 x 128 x 128), {platform.machine()}, onnxruntime {default_runner.provider_spec} "
+        f"Pipeline latency per ColoRadar frame (3 x 4 x 128 x 128), {describe_cpu()}, onnxruntime {default_runner.provider_spec} "
         f"unless named, {args.threads} threads, model {Path(model_path).name}; publish = PointCloud2 build + rclpy publish "
         f"to a local subscriber; load average at the start {load[0]:.2f}, at the end {os.getloadavg()[0]:.2f}",
         "",

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
+
+from ..hardware import describe_cpu
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,8 +71,8 @@ def run(args: argparse.Namespace) -> int:
 
     ratio = np.percentile(reference, 50) / np.percentile(rah, 50)
     lines = [
-        f"DSP per ColoRadar-size frame (3 TX x 4 RX x 128 chirps x 128 samples), {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} CPUs, numpy {np.__version__}",
+        f"DSP per ColoRadar-size frame (3 TX x 4 RX x 128 chirps x 128 samples), {describe_cpu()}, "
+        f"numpy {np.__version__}",
         "",
         "| stage | p50 (ms) | p95 (ms) | frames |",
         "| --- | ---: | ---: | ---: |",

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
+from ..hardware import describe_cpu
 from . import CliError
 
 
@@ -166,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
             )
     lines = [
         f"radar_diffusion_node at {args.rate:g} Hz input for {args.seconds:g} s ({count} frames), model {Path(model_path).name}, "
-        f"{platform.machine()}, onnxruntime {runner.provider_spec}, {threads} threads{', spinning' if spin_wait else ''}",
+        f"{describe_cpu()}, onnxruntime {runner.provider_spec}, {threads} threads{', spinning' if spin_wait else ''}",
         "",
         f"- clouds received: {len(latencies)} of {count} frames sent; node counted {received} received, {dropped} dropped",
         f"- sustained output rate: {len(latencies) / elapsed:.2f} Hz",

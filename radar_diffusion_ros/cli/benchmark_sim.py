@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import shutil
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from ..hardware import describe_cpu
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     full = np.add(totals["radar"], totals["lidar"])
     lines = [
         f"Simulator, one process: ColoRadar frame (3 TX x 4 RX x 128 chirps x 128 samples, int16) + OS1-64 scan (65,536 rays), "
-        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start",
+        f"{describe_cpu()}, load average {os.getloadavg()[0]:.2f} at start",
         "",
         "| scene | scatterers | radar frame (ms, p50) | LiDAR scan (ms, p50) | both (ms, p50) | frames/s (mean) |",
         "| --- | ---: | ---: | ---: | ---: | ---: |",

@@ -20,6 +20,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=2, help="torch intra-op threads (default 2)")
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     parser.add_argument("--mode", choices=("edm", "cd"), default="edm", help="teacher or distillation steps")
+    parser.add_argument(
+        "--include-emulated",
+        action="store_true",
+        help="also time bf16 on a CPU without native bf16 (torch emulates it: measured 20x slower than fp32)",
+    )
     parser.add_argument("--out", default=None, help="directory for benchmark_train.md and .json")
 
 
@@ -32,7 +37,9 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--steps must be >= 1 and --warmup >= 0")
     if args.device == "cuda" and not torch.cuda.is_available():
         raise CliError("--device cuda: torch sees no CUDA device")
-    result = run_benchmark_train(args.steps, args.warmup, args.threads, args.device, mode=args.mode)
+    result = run_benchmark_train(
+        args.steps, args.warmup, args.threads, args.device, mode=args.mode, include_emulated=args.include_emulated
+    )
     table = format_table(result)
     print(table)
     if args.out:

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from ..grid import PolarGrid
+from ..hardware import describe_cpu
 from .consistency import ConsistencyFunction
 from .edm import DiffusionConfig, EDMDenoiser
 from .export import build_metadata, export_model
@@ -145,12 +146,19 @@ def run_benchmark(
                     "heun_ms": heun["mean_ms"],
                     "ratio": heun["mean_ms"] / first["mean_ms"],
                 }
-    return {"rows": rows, "ratio": ratio, "threads": threads, "grid": list(grid.shape), "history": history}
+    return {
+        "rows": rows,
+        "ratio": ratio,
+        "threads": threads,
+        "grid": list(grid.shape),
+        "history": history,
+        "cpu": describe_cpu(),
+    }
 
 
 def format_table(result: dict) -> str:
     lines = [
-        f"One inference (batch 1, {result['grid'][0]} x {result['grid'][1]}, history {result['history']}), {result['threads']} CPU threads; "
+        f"One inference (batch 1, {result['grid'][0]} x {result['grid'][1]}, history {result['history']}), {result['threads']} CPU threads, {result.get('cpu', 'CPU')}; "
         "max |dp| = largest BEV-probability difference from the preset's first row:",
         "",
         "| preset | parameters | ONNX size | engine | mean ms | p50 ms | p95 ms | max abs dp | runs |",

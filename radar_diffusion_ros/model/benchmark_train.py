@@ -11,6 +11,7 @@ import time
 import numpy as np
 import torch
 
+from ..hardware import describe_cpu
 from .consistency import ConsistencyFunction, consistency_distillation_loss
 from .edm import DiffusionConfig, EDMDenoiser, edm_loss
 from .precision import MixedPrecision, bf16_supported, cpu_has_bf16, resolve_precision
@@ -71,9 +72,9 @@ def time_training_steps(
     return seconds
 
 
-def precisions_to_compare(device: torch.device) -> list[str]:
-    """fp32 and every reduced precision this device can train in."""
-    names = ["fp32", "bf16"]
+def precisions_to_compare(device: torch.device, include_emulated: bool = False) -> list[str]:
+    """fp32 and every reduced precision this device can train in (CPU bf16 without hardware support on request)."""
+    names = ["fp32", "bf16"] if include_emulated or cpu_has_bf16() else ["fp32"]
     if device.type == "cuda":
         names = ["fp32"] + (["bf16"] if bf16_supported(device) else []) + ["fp16"]
     return names
@@ -88,13 +89,14 @@ def run_benchmark_train(
     cases=CASES,
     mode: str = "edm",
     progress=print,
+    include_emulated: bool = False,
 ) -> dict:
     torch.set_num_threads(threads)
     dev = torch.device(device)
     rows = []
     for preset, batch in cases:
         parameters = count_parameters(UNet(preset_config(preset, image_size=shape[0])))
-        for precision in precisions_to_compare(dev):
+        for precision in precisions_to_compare(dev, include_emulated):
             progress(f"timing {mode} steps: {preset} preset, batch {batch}, {precision} ...")
             seconds = np.asarray(time_training_steps(preset, batch, shape, precision, dev, steps, warmup, mode))
             rows.append(
@@ -114,9 +116,15 @@ def run_benchmark_train(
     for row in rows:
         base = next(r for r in rows if r["preset"] == row["preset"] and r["precision"] == "fp32")
         row["speed_up"] = base["mean_s"] / row["mean_s"]
-    name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else f"CPU, {threads} threads"
+    name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else f"{describe_cpu()}, {threads} threads"
+    skipped = []
+    if dev.type == "cpu" and not cpu_has_bf16() and not include_emulated:
+        skipped.append(
+            "bf16: this CPU has no native bf16 (AVX512-BF16 or AMX); torch would emulate it, far slower than fp32"
+        )
     return {
         "rows": rows,
+        "skipped": skipped,
         "device": name,
         "cpu_bf16": cpu_has_bf16(),
         "shape": list(shape),
@@ -142,4 +150,5 @@ def format_table(result: dict) -> str:
             f"| {r['preset']} | {r['parameters'] / 1e6:.2f} M | {r['batch_size']} | {r['precision']} | {r['mean_s']:.3f} | "
             f"{r['min_s']:.3f} - {r['max_s']:.3f} | {r['steps_per_s']:.3g} | {r['images_per_s']:.3g} | {r['speed_up']:.2f} x |"
         )
+    lines += [f"\nskipped: {reason} (--include-emulated times it anyway)" for reason in result.get("skipped", [])]
     return "\n".join(lines)

@@ -52,7 +52,11 @@ def describe_precision(precision: str, device: torch.device) -> str:
         return "fp32"
     native = bf16_supported(device) if precision == "bf16" else True
     scaler = " with gradient scaling" if precision == "fp16" else ""
-    emulated = "" if native else " (no native bf16 on this CPU: emulated, slower)"
+    emulated = (
+        ""
+        if native
+        else " (no native bf16 on this CPU: torch emulates it, measured 20x slower than fp32 on an AVX2 CPU; use fp32)"
+    )
     return f"{precision} autocast{scaler} (fp32 master weights){emulated}"
 
 

@@ -22,6 +22,8 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
+from ..hardware import cpu_has_native_bf16, cpu_model
+
 CPU = "CPUExecutionProvider"
 CUDA = "CUDAExecutionProvider"
 TENSORRT = "TensorrtExecutionProvider"
@@ -199,6 +201,11 @@ def resolve_providers(requested, threads: int = 2) -> ProviderPlan:
                 else ""
             )
             warnings.append(f"{spec}: not in this onnxruntime {ort.__version__} build; skipped{hint}")
+    for spec in specs:
+        if spec.name == OPENVINO and spec.option("precision") == "bf16" and not cpu_has_native_bf16():
+            warnings.append(
+                f"{spec}: this CPU ({cpu_model()}) has no native bf16 (AVX512-BF16 or AMX); OpenVINO runs the model in fp32"
+            )
     if CPU not in (s.name for s in specs):
         specs.append(ProviderSpec(CPU))
     # A plugin provider is added through its devices, as the first choice with the CPU provider only.
@@ -232,7 +239,10 @@ def create_session(path: str, options, plan: ProviderPlan):
             options.add_provider_for_devices(devices[:1], plan.ort_options[0])
             session = ort.InferenceSession(path, options)
         else:
-            plan.warnings.append(f"{plan.first}: the plugin offers no CPU device here; skipped")
+            plan.warnings.append(
+                f"{plan.first}: the {OPENVINO_PLUGIN} plugin lists no OpenVINO CPU device on this CPU ({cpu_model()}); "
+                "skipped (the onnxruntime-openvino build runs OpenVINO on other x86-64 CPUs too)"
+            )
             plan.specs, plan.ort_options = plan.specs[-1:], plan.ort_options[-1:]
             session = ort.InferenceSession(path, options, providers=[CPU])
     else:
