@@ -1,23 +1,24 @@
-"""Re-card the shipped default model after the radar convention changed (issue 11), without retraining.
+"""Re-card the shipped default model on a dataset simulated in the ColoRadar convention, without retraining.
 
 The model was trained on data simulated with TI's upright sign in both the simulator and the RAH, so
-its RAHs were radar-frame images like those of the ColoRadar convention. This script records that
-and the evidence:
+its RAHs were radar-frame images like those of the ColoRadar convention (docs/orientation.md). This
+script records that and the evidence:
 
-1. stamps ``array_orientation: coloradar`` into both shipped ONNX models' metadata (and drops the
-   training machine's absolute paths from it),
-2. replaces ``evaluation.json``'s test-split numbers with an ``evaluate`` report on the same test
-   sequences simulated in the ColoRadar convention, keeping the previous numbers next to them,
-   and regenerates the spot check from that dataset's seeds,
-3. rewrites the evaluation and spot-check sections of ``MODEL_CARD.md``.
+1. stamps ``array_orientation`` into both shipped ONNX models' metadata (and drops the training
+   machine's absolute paths from it); where ``evaluate`` tuned a threshold for the mean of K samples
+   on the training split, stamps it as ``sample_thresholds`` (the node's ``num_samples`` uses it),
+2. replaces ``evaluation.json``'s test-split numbers with the ``evaluate`` report, keeping the
+   earlier numbers next to them, and regenerates the spot check from that dataset's seeds,
+3. rewrites the evaluation, targets and spot-check sections of ``MODEL_CARD.md``.
 
-Run (the test split alone, the shipped model's seeds; then evaluate with the model's own OS-CFAR
-parameters, since the test split has no training frames to tune on):
+Run (the shipped model's dataset, regenerated in the ColoRadar convention: its test split is the
+same sequences; evaluate then tunes OS-CFAR and the mean-of-4 threshold on its training split and
+samples the teacher with Heun-40, the reference's setting):
 
-    radar-diffusion simulate --out data/sim_test --sequences 14 --frames 105 --seed 0 --workers 2 \
-        --store-adc all --adc-stride 5 --splits test
-    radar-diffusion evaluate --dataset data/sim_test --cfar-params cfar.json --num-samples 4 --out runs/reeval
-    python scripts/reevaluate_shipped_model.py --dataset data/sim_test --evaluation runs/reeval
+    radar-diffusion simulate --out data/sim_coloradar --scenes hallway,lab,classroom,mine,outdoor \
+        --sequences 14 --frames 105 --seed 0 --workers 2 --store-adc all --adc-stride 5
+    radar-diffusion evaluate --dataset data/sim_coloradar --num-samples 4 --out runs/reeval
+    python scripts/reevaluate_shipped_model.py --dataset data/sim_coloradar --evaluation runs/reeval
 """
 
 from __future__ import annotations
@@ -30,10 +31,11 @@ from pathlib import Path
 import onnx
 
 from radar_diffusion_ros import resources
-from radar_diffusion_ros.cli.model_card import targets
+from radar_diffusion_ros.cli.model_card import cfar_tuning_lines, targets
 from radar_diffusion_ros.data.dataset import read_meta
 from radar_diffusion_ros.eval.evaluate import portable_path
 from radar_diffusion_ros.eval.spot_check import spot_check
+from radar_diffusion_ros.model.checkpoint import dataset_identity
 from radar_diffusion_ros.model.runner import METADATA_KEY, ConsistencyRunner, EDMRunner
 
 
@@ -58,45 +60,88 @@ def summary_line(summary: dict, name: str) -> str:
     return f"CD {row['chamfer_m']:.3f} m / HD {row['hausdorff_m']:.3f} m / F {row['f_score']:.3f}"
 
 
+def teacher_steps_of(summary: dict) -> int:
+    name = next(k for k in summary if k.startswith("EDM (Heun "))
+    return int(re.match(r"EDM \(Heun (\d+)\)", name).group(1))
+
+
+def evaluation_section(args, summary: dict, table: str, comparison: str, report: dict) -> str:
+    cfar = report["cfar"]["tuning"]
+    thresholds = "; ".join(f"{name}: {t['threshold']:.3f} ({t['source']})" for name, t in report["thresholds"].items())
+    return f"""## Evaluation on the held-out simulated test split
+
+The shipped model's dataset regenerated in the ColoRadar convention (docs/orientation.md): the same
+command and seeds, so the same 15 test sequences, simulated with the ColoRadar rig's mounting. OS-CFAR
+is tuned here on {cfar["frames"]} frames of the {cfar["split"]}ing split, the teacher is sampled with
+Heun-{teacher_steps_of(summary)} (the reference's setting), `scripts/reevaluate_shipped_model.py`. Ground truth:
+the BEV target's occupied pixel centres; CD / HD in metres, F-score at 0.1 m. Point thresholds:
+{thresholds}.
+
+{table}
+
+Earlier evaluations of the same model on the same test sequences (all scenes): as it was trained
+(TI's upright sign, OS-CFAR tuned at training time, teacher Heun-18), and after the convention
+change with those settings. The model was trained with left/right flip augmentation on radar-frame
+RAHs, so it carries over unchanged; its metadata names the mounting (`array_orientation: coloradar`).
+
+| method | as trained (ti_upright) | coloradar, earlier settings | now |
+| --- | --- | --- | --- |
+{comparison}
+"""
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dataset", type=Path, required=True, help="the test split simulated in the new convention")
+    parser.add_argument("--dataset", type=Path, required=True, help="the dataset simulated in the ColoRadar convention")
     parser.add_argument("--evaluation", type=Path, required=True, help="radar-diffusion evaluate output on it")
-    parser.add_argument("--teacher-steps", type=int, default=18, help="Heun steps of the spot check (as evaluated)")
     args = parser.parse_args()
 
     models = resources.MODELS_DIR
     old = json.loads((models / "evaluation.json").read_text())
     report = json.loads((args.evaluation / "summary.json").read_text())
+    summary = report["summary"]
     meta = read_meta(args.dataset)
     note = (
         "trained on data simulated with TI's upright sign in simulator and RAH alike (radar-frame RAHs); "
         "re-evaluated on the same test sequences simulated in the ColoRadar convention"
     )
-    for name in ("default_cd.onnx", "default_edm.onnx"):
-        stamp_metadata(models / name, {"array_orientation": meta.array_orientation, "array_orientation_note": note})
+    sample_thresholds = {
+        re.search(r"mean of (\d+)", name).group(1): entry["threshold"]
+        for name, entry in report["thresholds"].items()
+        if "mean of" in name and "training frames" in entry["source"]
+    }
+    updates = {"array_orientation": meta.array_orientation, "array_orientation_note": note}
+    stamp_metadata(
+        models / "default_cd.onnx",
+        dict(updates, **({"sample_thresholds": sample_thresholds} if sample_thresholds else {})),
+    )
+    stamp_metadata(models / "default_edm.onnx", updates)
     model = ConsistencyRunner(models / "default_cd.onnx")
     teacher = EDMRunner(models / "default_edm.onnx")
 
     cfar_params = report["cfar"]["params"]
-    spot = spot_check(args.dataset, meta, cfar_params, model, teacher, args.teacher_steps)
-    summary = report["summary"]
-    training_dataset = dict(old["dataset"], path=Path(old["dataset"]["path"]).name)
+    steps = teacher_steps_of(summary)
+    spot = spot_check(args.dataset, meta, cfar_params, model, teacher, steps)
+    original = old.get("previous_evaluation", {}).get("test_split", old["test_split"])
+    earlier = {name: {"all": rows["all"]} for name, rows in old["test_split"].items()}
     evaluation = {
         "dataset": {
             "path": portable_path(args.dataset),
             "split": "test",
-            "frames": int(sum(s.num_frames for s in meta.sequences)),
+            "frames": int(sum(s.num_frames for s in meta.sequences if s.split == "test")),
             "array_orientation": meta.array_orientation,
+            "sha256_of_training_split": dataset_identity(args.dataset)["sha256"],
         },
-        "training_dataset": training_dataset,
+        "training_dataset": old["training_dataset"],
         "test_split": summary,
-        "cfar": {"params": cfar_params, "tuning": dict(old["cfar"], params=None, note="tuned at training time")},
+        "cfar": report["cfar"],
+        "thresholds": report["thresholds"],
         "spot_check": spot,
-        "previous_evaluation": {
-            "array_orientation": "ti_upright",
-            "dataset": training_dataset,
-            "test_split": {name: {"all": rows["all"]} for name, rows in old["test_split"].items()},
+        "previous_evaluation": old.get("previous_evaluation"),
+        "earlier_coloradar_evaluation": {
+            "dataset": old["dataset"],
+            "settings": "OS-CFAR tuned at training time, teacher Heun-18, mean of 4 at the one-step threshold",
+            "test_split": earlier,
         },
         "model_sha256": model.model_sha256,
         "teacher_sha256": teacher.model_sha256,
@@ -106,36 +151,22 @@ def main() -> int:
     card_path = models / "MODEL_CARD.md"
     card = card_path.read_text()
     table = (args.evaluation / "table.md").read_text().strip()
+
+    def cell(rows: dict, name: str) -> str:
+        aliases = [name] + ([k for k in rows if k.startswith("EDM")] if name.startswith("EDM") else [])
+        found = next((rows[k] for k in aliases if k in rows), None)
+        return summary_line({name: found}, name) if found else "-"
+
+    def label(name: str) -> str:
+        return f"EDM (Heun 18 before, Heun {teacher_steps_of(summary)} now)" if name.startswith("EDM") else name
+
     comparison = "\n".join(
-        f"| {name} | {summary_line(old['test_split'], name)} | {summary_line(summary, name)} |"
-        for name in old["test_split"]
-        if name in summary
+        f"| {label(name)} | {cell(original, name)} | {cell(old['test_split'], name)} | {summary_line(summary, name)} |"
+        for name in summary
     )
-    evaluation_section = f"""## Evaluation on the held-out simulated test split
-
-Re-evaluated after the radar convention changed to ColoRadar's (docs/orientation.md): the same 15 test
-sequences (seeds of the training dataset) simulated with the ColoRadar rig's mounting
-(`radar-diffusion simulate ... --splits test`), the model's OS-CFAR parameters as tuned at training
-time (`--cfar-params`), `scripts/reevaluate_shipped_model.py`. Ground truth: the BEV target's occupied
-pixel centres; CD / HD in metres, F-score at 0.1 m. The mean of 4 still uses the one-step threshold
-(its own tuned threshold needs the training split; `train-default` now tunes it).
-
-{table}
-
-Before and after the convention change (all scenes; before: the same sequences simulated and
-processed with TI's upright sign, as the model was trained): the model was trained with left/right
-flip augmentation on radar-frame RAHs, so it carries over unchanged; its metadata now names the
-mounting (`array_orientation: coloradar`).
-
-| method | before (ti_upright) | after (coloradar) |
-| --- | --- | --- |
-{comparison}
-"""
+    section = evaluation_section(args, summary, table, comparison, report)
     card = re.sub(
-        r"## Evaluation on the held-out simulated test split\n.*?(?=\nTargets of the issue)",
-        evaluation_section,
-        card,
-        flags=re.S,
+        r"## Evaluation on the held-out simulated test split\n.*?(?=\nTargets of the issue)", section, card, flags=re.S
     )
     rows = "\n".join(
         f"| {name} | {m['chamfer_m']:.3f} | {m['hausdorff_m']:.3f} | {m['f_score']:.3f} |"
@@ -145,7 +176,7 @@ mounting (`array_orientation: coloradar`).
 
 {len(spot["frames"])} test frames (the first test sequence of each scene kind, every 20th frame): their radar frames and
 RAHs are simulated again, bit for bit, from the dataset's seeds (ColoRadar mounting), their BEV targets are in
-evaluation.json; `test/test_model_card.py` regenerates them and checks these numbers.
+evaluation.json; `test/test_model_card.py` regenerates them and checks these numbers (teacher: Heun-{steps}).
 
 | method | CD (m) | HD (m) | F-score |
 | --- | ---: | ---: | ---: |
@@ -167,13 +198,22 @@ evaluation.json; `test/test_model_card.py` regenerates them and checks these num
         flags=re.S,
     )
     card = re.sub(
-        r"## Spot check \(reproducible without the dataset\)\n.*?(?=\n## Limits)", spot_section, card, flags=re.S
+        r"### OS-CFAR tuning\n.*?(?=\n## Spot check)", "\n".join(cfar_tuning_lines(report["cfar"])), card, flags=re.S
     )
     card = re.sub(
-        r"Evaluation on /work/[^\s]* \(test split\)", f"Evaluation on {portable_path(args.dataset)} (test split)", card
+        r"## Spot check \(reproducible without the dataset\)\n.*?(?=\n## Limits)", spot_section, card, flags=re.S
     )
+    card = re.sub(r"\| point threshold, mean of \d+ samples \|[^\n]*\n", "", card)
+    rows_k = "".join(
+        f"| point threshold, mean of {k} samples | {t:.3f} (tuned by F-score on training frames of {portable_path(args.dataset)}; "
+        f"metadata `sample_thresholds`, used by the node's `num_samples = {k}`) |\n"
+        for k, t in sample_thresholds.items()
+    )
+    card = re.sub(r"(\| point threshold \|[^\n]*\n)", lambda m: m.group(1) + rows_k, card, count=1)
     card_path.write_text(card)
-    print(f"stamped {meta.array_orientation}; evaluation.json and MODEL_CARD.md rewritten")
+    print(
+        f"stamped {meta.array_orientation}, sample thresholds {sample_thresholds}; evaluation.json and MODEL_CARD.md rewritten"
+    )
     return 0
 
 

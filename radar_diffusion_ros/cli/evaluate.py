@@ -29,7 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--teacher", type=Path, help="EDM teacher model (default: packaged default_edm.onnx when present)"
     )
-    parser.add_argument("--teacher-steps", type=int, default=18, help="Heun steps of the teacher (default 18)")
+    parser.add_argument(
+        "--teacher-steps", type=int, default=40, help="Heun steps of the teacher (default 40, the reference's setting)"
+    )
     parser.add_argument("--no-teacher", action="store_true")
     parser.add_argument(
         "--num-samples",
