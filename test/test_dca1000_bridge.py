@@ -8,7 +8,7 @@ import pytest
 
 from radar_diffusion_ros import resources
 from radar_diffusion_ros.dca1000.emulator import Dca1000Emulator, random_source
-from radar_diffusion_ros.radar.config import TiMmwaveConfig
+from radar_diffusion_ros.radar.ti_cli import TiMmwaveConfig
 
 pytestmark = pytest.mark.ros
 

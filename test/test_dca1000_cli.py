@@ -10,7 +10,7 @@ from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.dca1000.capture import CaptureThread
 from radar_diffusion_ros.dca1000.emulator import synthetic_source
 from radar_diffusion_ros.dca1000.lvds import frame_bytes, lvds_to_samples
-from radar_diffusion_ros.radar.config import TiMmwaveConfig
+from radar_diffusion_ros.radar.ti_cli import TiMmwaveConfig
 
 
 def _free_port() -> int:

@@ -6,7 +6,8 @@ import pytest
 from radar_diffusion_ros import resources
 from radar_diffusion_ros.dca1000.lvds import frame_bytes, lvds_to_samples, resolve_iq_order, samples_to_lvds
 from radar_diffusion_ros.dca1000.radar_cli import coloradar_cfg_text, coloradar_waveform, ti_cfg_for_waveform
-from radar_diffusion_ros.radar.config import RadarConfigError, TiMmwaveConfig, Waveform, check_raw_adc_capture
+from radar_diffusion_ros.radar.config import RadarConfigError, Waveform
+from radar_diffusion_ros.radar.ti_cli import TiMmwaveConfig, check_raw_adc_capture
 
 SMALL = Waveform(
     num_rx=2,

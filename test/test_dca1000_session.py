@@ -11,7 +11,8 @@ from radar_diffusion_ros.dca1000.emulator import Dca1000Emulator, Faults, random
 from radar_diffusion_ros.dca1000.protocol import Command, CommandRejected, NetworkGuardError
 from radar_diffusion_ros.dca1000.radar_cli import RadarCliError
 from radar_diffusion_ros.dca1000.session import BridgeSettings, Dca1000Bridge
-from radar_diffusion_ros.radar.config import RadarConfigError, TiMmwaveConfig
+from radar_diffusion_ros.radar.config import RadarConfigError
+from radar_diffusion_ros.radar.ti_cli import TiMmwaveConfig
 
 CONFIG = TiMmwaveConfig.from_file(resources.EXAMPLE_TI_CFG)
 WAVEFORM = CONFIG.waveform()

@@ -30,9 +30,9 @@ from radar_diffusion_ros.radar.config import (
     AntennaLayout,
     CouplingCalibration,
     RadarConfigError,
-    TiMmwaveConfig,
     Waveform,
 )
+from radar_diffusion_ros.radar.ti_cli import TiMmwaveConfig
 
 # derandomize: the same examples on every run, so the suite is deterministic.
 FAST = settings(

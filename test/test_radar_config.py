@@ -13,9 +13,9 @@ from radar_diffusion_ros.radar.config import (
     CouplingCalibration,
     RadarConfig,
     RadarConfigError,
-    TiMmwaveConfig,
     Waveform,
 )
+from radar_diffusion_ros.radar.ti_cli import TiMmwaveConfig
 
 C = 299_792_458.0
 

@@ -12,7 +12,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ..radar.config import TiCliLine, TiMmwaveConfig, Waveform
+from ..radar.config import Waveform
+from ..radar.ti_cli import TiCliLine, TiMmwaveConfig
 
 DEFAULT_BAUD = 115200
 PROMPT = ":/>"

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import resources
-from ..radar.config import RadarConfigError, TiMmwaveConfig, Waveform, check_raw_adc_capture
+from ..radar.config import RadarConfigError, Waveform
+from ..radar.ti_cli import TiMmwaveConfig, check_raw_adc_capture
 from .capture import AssembledFrame, CaptureStats, CaptureThread
 from .lvds import IQ_ORDERS, frame_bytes, lvds_to_samples, resolve_iq_order
 from .protocol import (
