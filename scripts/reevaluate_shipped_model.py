@@ -65,7 +65,7 @@ def teacher_steps_of(summary: dict) -> int:
     return int(re.match(r"EDM \(Heun (\d+)\)", name).group(1))
 
 
-def evaluation_section(args, summary: dict, table: str, comparison: str, report: dict) -> str:
+def evaluation_section(summary: dict, table: str, comparison: str, report: dict) -> str:
     cfar = report["cfar"]["tuning"]
     thresholds = "; ".join(f"{name}: {t['threshold']:.3f} ({t['source']})" for name, t in report["thresholds"].items())
     return f"""## Evaluation on the held-out simulated test split
@@ -164,7 +164,7 @@ def main() -> int:
         f"| {label(name)} | {cell(original, name)} | {cell(old['test_split'], name)} | {summary_line(summary, name)} |"
         for name in summary
     )
-    section = evaluation_section(args, summary, table, comparison, report)
+    section = evaluation_section(summary, table, comparison, report)
     card = re.sub(
         r"## Evaluation on the held-out simulated test split\n.*?(?=\nTargets of the issue)", section, card, flags=re.S
     )

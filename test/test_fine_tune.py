@@ -12,7 +12,8 @@ from model_helpers import make_dataset
 from radar_diffusion_ros import resources
 from radar_diffusion_ros.cli import main as cli_main
 from radar_diffusion_ros.model.export import export_checkpoint
-from radar_diffusion_ros.model.onnx_weights import OnnxWeightsError, model_from_onnx, read_metadata
+from radar_diffusion_ros.model.onnx_weights import OnnxWeightsError, model_from_onnx
+from radar_diffusion_ros.model.runner import read_metadata
 from radar_diffusion_ros.model.training import TrainConfig, TrainingError, load_checkpoint, train
 
 SHAPE = (16, 16)
@@ -104,7 +105,7 @@ def test_fine_tuning_starts_from_the_given_weights_and_records_the_compute(workd
         moved.rename(workdir / "teacher.onnx")
     assert load_checkpoint(out / "checkpoint.pt")["initialized_from"] == lineage
     export_checkpoint(out / "checkpoint.pt", tmp_path / "fine.onnx")
-    training = read_metadata(tmp_path / "fine.onnx")["training"]
+    training = read_metadata(tmp_path / "fine.onnx").training
     assert training["steps"] == 3 and training["initialized_from"]["total_steps"] == 40
 
 

@@ -118,7 +118,7 @@ def run_benchmark_train(
         row["speed_up"] = base["mean_s"] / row["mean_s"]
     name = torch.cuda.get_device_name(dev) if dev.type == "cuda" else f"{describe_cpu()}, {threads} threads"
     skipped = []
-    if dev.type == "cpu" and not cpu_has_bf16() and not include_emulated:
+    if dev.type == "cpu" and "bf16" not in precisions_to_compare(dev, include_emulated):
         skipped.append(
             "bf16: this CPU has no native bf16 (AVX512-BF16 or AMX); torch would emulate it, far slower than fp32"
         )

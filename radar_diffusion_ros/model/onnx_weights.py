@@ -20,11 +20,11 @@ from torch import nn
 
 from .consistency import ConsistencyFunction
 from .edm import DiffusionConfig, EDMDenoiser
+from .runner import METADATA_KEY
 from .unet import UNet, UNetConfig
 
 PREFIX = "model.net."
 SCOPE = "/model/net/"
-METADATA_KEY = "radar_diffusion_ros"
 
 
 class OnnxWeightsError(ValueError):
@@ -56,11 +56,12 @@ def _group_norm_constants(graph, anonymous: dict[str, np.ndarray], norms: list[s
     return found
 
 
-def read_metadata(path: str | Path) -> dict:
+def _load(path: str | Path):
+    """The ONNX proto and its package metadata (dict); one-line errors."""
     import onnx
 
     try:
-        proto = onnx.load(str(path), load_external_data=False)
+        proto = onnx.load(str(path))
     except FileNotFoundError:
         raise OnnxWeightsError(f"{path}: not found") from None
     except Exception as exc:
@@ -68,18 +69,16 @@ def read_metadata(path: str | Path) -> dict:
     props = {p.key: p.value for p in proto.metadata_props}
     if METADATA_KEY not in props:
         raise OnnxWeightsError(f"{path}: no {METADATA_KEY} metadata (not exported by this package)")
-    return json.loads(props[METADATA_KEY])
+    return proto, json.loads(props[METADATA_KEY])
 
 
 def model_from_onnx(path: str | Path) -> tuple[EDMDenoiser | ConsistencyFunction, dict]:
     """The torch model of an ONNX file written by ``export_model``, and its metadata; parity-checked."""
-    import onnx
     from onnx import numpy_helper
 
     from .export import PARITY_TOLERANCE, parity_error
 
-    metadata = read_metadata(path)
-    proto = onnx.load(str(path))
+    proto, metadata = _load(path)
     try:
         net = UNet(UNetConfig.from_dict(metadata["net"]))
         diffusion = DiffusionConfig(
