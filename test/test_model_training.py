@@ -220,6 +220,35 @@ def test_training_errors_are_clear(workdir, teacher, student):
         )
 
 
+class _ConstantDenoiser(torch.nn.Module):
+    """Predicts free space everywhere (-1): its error is all on the occupied pixels."""
+
+    def __init__(self):
+        super().__init__()
+        from radar_diffusion_ros.model.edm import DiffusionConfig
+
+        self.config = DiffusionConfig()
+
+    def forward(self, x, sigma, rah):
+        return torch.full_like(x, -1.0)
+
+
+def test_occupied_weight_scales_the_error_on_occupied_pixels():
+    bev = torch.full((2, 1, 8, 8), -1.0)
+    bev[0, 0, 2, 3] = bev[1, 0, 5, 5] = bev[1, 0, 5, 6] = 1.0
+    rah = torch.zeros_like(bev)
+    denoiser = _ConstantDenoiser()
+    plain, _ = edm_loss(denoiser, bev, rah, torch.Generator().manual_seed(0))
+    same, _ = edm_loss(denoiser, bev, rah, torch.Generator().manual_seed(0), occupied_weight=1.0)
+    weighted, _ = edm_loss(denoiser, bev, rah, torch.Generator().manual_seed(0), occupied_weight=4.0)
+    assert float(same) == pytest.approx(float(plain))
+    assert float(weighted) == pytest.approx(4.0 * float(plain), rel=1e-6)
+    with pytest.raises(TrainingError, match="occupied_weight"):
+        TrainConfig(mode="edm", dataset="d", out="o", occupied_weight=0.0)
+    with pytest.raises(TrainingError, match="teacher"):
+        TrainConfig(mode="cd", dataset="d", out="o", teacher="t.pt", occupied_weight=2.0)
+
+
 def test_lpips_loss_is_used_and_recorded(workdir, teacher, tmp_path):
     weights = tmp_path / "lpips_random_alex.pth"
     torch.manual_seed(0)

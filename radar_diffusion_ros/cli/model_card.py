@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         f"({', '.join(kinds)}), sha256 {str(recipe.get('dataset', {}).get('sha256'))[:16]}...; scene weights "
         f"{recipe['recipe'].get('scene_weights') or 'none (uniform)'} |",
         f"| BEV target | {target_text} |",
-        f"| teacher | EDM, {recipe['recipe']['teacher_steps']} steps, batch {recipe['recipe']['batch_size']}, RAdam lr {recipe['recipe']['teacher_lr']}, EMA {recipe['recipe']['ema_decay']} |",
+        f"| teacher | EDM, {recipe['recipe']['teacher_steps']} steps, batch {recipe['recipe']['batch_size']}, RAdam lr {recipe['recipe']['teacher_lr']}, EMA {recipe['recipe']['ema_decay']}, occupied-pixel loss weight {recipe['recipe'].get('occupied_weight', 1.0):g} |",
         *lineage_lines(lineage, recipe["recipe"]["teacher_steps"], hardware),
         f"| distillation | consistency distillation, N = {recipe['recipe']['num_scales']}, Heun teacher step, target EMA {recipe['recipe']['target_ema']}, {recipe['recipe']['distill_steps']} steps, lr {recipe['recipe']['distill_lr']}, L2 distance |",
         f"| loss used | {md.loss or md.training.get('loss_used', 'see metadata')} (no LPIPS weights available here; see docs/model.md) |",

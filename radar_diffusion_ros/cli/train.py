@@ -42,6 +42,17 @@ def scene_weights(args: argparse.Namespace) -> dict[str, float] | None:
         raise CliError(str(exc)) from None
 
 
+def add_occupied_weight_argument(parser: argparse.ArgumentParser, option: str = "--occupied-weight") -> None:
+    parser.add_argument(
+        option,
+        type=float,
+        default=1.0,
+        dest="occupied_weight",
+        help="loss weight of the BEV target's occupied pixels relative to free space (default 1: plain MSE); "
+        "> 1 makes the teacher predict thin, sparse obstacles it would otherwise leave out",
+    )
+
+
 def add_speed_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--compile",
@@ -107,6 +118,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="start from an exported EDM model (.onnx, e.g. the shipped default_edm.onnx) or an EDM checkpoint.pt "
         "instead of random weights: fine-tune it on --dataset (same preset and grid)",
     )
+    add_occupied_weight_argument(parser)
 
 
 def config_from_args(args: argparse.Namespace, mode: str, **extra):
@@ -163,5 +175,6 @@ def run(args: argparse.Namespace) -> int:
         lpips_weight=args.lpips_weight,
         dropout=args.dropout,
         init_weights=args.init_weights,
+        occupied_weight=args.occupied_weight,
     )
     return run_training(config, not args.no_progress)

@@ -12,7 +12,13 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
-from .train import add_precision_argument, add_scene_weights_argument, add_speed_arguments, scene_weights
+from .train import (
+    add_occupied_weight_argument,
+    add_precision_argument,
+    add_scene_weights_argument,
+    add_speed_arguments,
+    scene_weights,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -65,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--lpips-weights", default=None, help="local LPIPS weight file; without it the losses are MSE / L2"
     )
     add_scene_weights_argument(parser)
+    add_occupied_weight_argument(parser, "--teacher-occupied-weight")
     add_speed_arguments(parser)
     parser.add_argument("--seed", type=int, default=d.seed)
     parser.add_argument("--threads", type=int, default=d.threads, help="torch threads (0 = torch default)")
@@ -100,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         tune_threshold=not args.no_tune_threshold,
         precision=args.precision,
         scene_weights=scene_weights(args),
+        occupied_weight=args.occupied_weight,
         compile=args.compile,
         channels_last=args.channels_last,
     )

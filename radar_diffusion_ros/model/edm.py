@@ -108,12 +108,15 @@ def edm_loss(
     mse_weight: float = 0.8,
     perceptual_weight: float = 0.2,
     rank_slice: slice = slice(None),
+    occupied_weight: float = 1.0,
 ) -> tuple[torch.Tensor, dict]:
     """EDM training loss on model-scale ``bev`` [B, 1, H, W] and ``rah`` [B, history, H, W].
 
     Sigmas are log-normal (P_mean, P_std); the MSE carries EDM's weight
     ``lambda = (sigma^2 + sd^2) / (sigma sd)^2``. With ``perceptual`` (LPIPS) the loss is
     ``mse_weight * MSE + perceptual_weight * LPIPS(D, bev)``, else the weighted MSE alone.
+    ``occupied_weight`` multiplies the squared error of the target's occupied pixels (``bev > 0``): the
+    BEV is mostly free space, and a plain MSE lets thin, sparse obstacles (poles, trunks) go unpredicted.
     Noise is drawn for the global batch from ``generator`` and ``rank_slice`` picks this process's
     samples, so data-parallel runs see the same noise as a single process. ``parts`` are detached
     tensors (no device synchronisation); the caller turns them into numbers when it logs.
@@ -125,7 +128,10 @@ def edm_loss(
     sigma, noise = sigma.to(bev.device), noise.to(bev.device)
     denoised = denoiser(bev + sigma.reshape(-1, 1, 1, 1) * noise, sigma, rah)
     weight = (sigma**2 + cfg.sigma_data**2) / (sigma * cfg.sigma_data) ** 2
-    mse = (weight * ((denoised - bev) ** 2).mean(dim=(1, 2, 3))).mean()
+    squared_error = (denoised - bev) ** 2
+    if occupied_weight != 1.0:
+        squared_error = squared_error * torch.where(bev > 0, occupied_weight, 1.0)
+    mse = (weight * squared_error.mean(dim=(1, 2, 3))).mean()
     parts = {"mse": mse.detach()}
     if perceptual is None:
         return mse, parts

@@ -54,6 +54,7 @@ class Recipe:
     scene_weights: dict[str, float] | None = None  # sampling weight per scene kind, teacher and distillation
     compile: bool = False  # torch.compile the trained networks
     channels_last: bool = False
+    occupied_weight: float = 1.0  # the teacher's loss weight on occupied BEV pixels
 
     def teacher_config(self) -> TrainConfig:
         return TrainConfig(
@@ -66,6 +67,7 @@ class Recipe:
             dropout=self.teacher_dropout,
             init_weights=self.init_teacher,
             scene_weights=self.scene_weights,
+            occupied_weight=self.occupied_weight,
             compile=self.compile,
             channels_last=self.channels_last,
             batch_size=self.batch_size,

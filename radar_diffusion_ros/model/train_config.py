@@ -17,6 +17,7 @@ LEGACY_VALUES = {
     "scene_weights": None,
     "compile": False,
     "channels_last": False,
+    "occupied_weight": 1.0,
 }
 # Settings that may change when a run is resumed; every other one must match the checkpoint.
 RESUMABLE_CHANGES = {
@@ -80,6 +81,8 @@ class TrainConfig:
     channels_last: bool = False
     # Sampling weight of each scene kind's frames (others 1.0), e.g. {"outdoor": 3.0}; None: uniform.
     scene_weights: dict[str, float] | None = None
+    # EDM only: loss weight of the target's occupied pixels relative to free ones (1.0: plain MSE).
+    occupied_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -105,6 +108,10 @@ class TrainConfig:
                 if not (isinstance(weight, (int, float)) and math.isfinite(weight) and weight >= 0):
                     raise TrainingError(f"scene weight of {scene!r} must be a number >= 0, got {weight!r}")
             self.scene_weights = {str(k): float(v) for k, v in sorted(self.scene_weights.items())}
+        if not (math.isfinite(self.occupied_weight) and self.occupied_weight > 0):
+            raise TrainingError(f"occupied_weight must be a positive number, got {self.occupied_weight}")
+        if self.occupied_weight != 1.0 and self.mode != "edm":
+            raise TrainingError("occupied_weight weights the EDM teacher's loss; distillation follows its teacher")
         if self.init_weights and self.mode != "edm":
             raise TrainingError("init_weights starts an EDM teacher; distillation starts from its --teacher")
         if self.mode == "cd":

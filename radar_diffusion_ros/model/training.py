@@ -136,7 +136,15 @@ class EDMTrainer(Trainer):
     def _model_loss(self, target, cond, generator, rank_slice):
         cfg = self.config
         return edm_loss(
-            self.train_model, target, cond, generator, self.lpips, cfg.mse_weight, cfg.lpips_weight, rank_slice
+            self.train_model,
+            target,
+            cond,
+            generator,
+            self.lpips,
+            cfg.mse_weight,
+            cfg.lpips_weight,
+            rank_slice,
+            cfg.occupied_weight,
         )
 
 
