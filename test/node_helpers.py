@@ -124,8 +124,8 @@ class ProbeNode:
 
 def simulated_sequence(scene: str = "hallway", seed: int = 11, num_frames: int = 12):
     """Radar frames (int16 samples, stamps) and BEV targets of a short simulated sequence."""
-    from radar_diffusion_ros.data.scenes import make_scene
-    from radar_diffusion_ros.data.simulator import SequenceParams, SequenceSimulator
+    from radar_diffusion_ros.sim.scenes import make_scene
+    from radar_diffusion_ros.sim.sequence import SequenceParams, SequenceSimulator
 
     sim = SequenceSimulator(make_scene(scene, seed), seed, params=SequenceParams(num_frames=num_frames))
     frames = [sim.radar_frame(i) for i in range(num_frames)]

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from node_helpers import InProcessNode, default_model
 
-from radar_diffusion_ros.data.prepare import SimulationPlan, simulate_recordings
 from radar_diffusion_ros.ros.streaming import StreamClient, local_ros_environment
+from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
 pytestmark = pytest.mark.ros
 FRAMES = 8
@@ -32,7 +32,7 @@ def bags(tmp_path_factory):
 
 
 def radar_stamps(bag) -> list[float]:
-    from radar_diffusion_ros.data.bag_reader import BagSource
+    from radar_diffusion_ros.data.bags import BagSource
 
     with BagSource(bag) as reader:
         return [
@@ -134,7 +134,7 @@ def test_replay_start_and_duration_select_a_window(bags):
             *("--topics", "/dca_node/data_cube", "--remap", "/dca_node/data_cube:=/window/data_cube"),
         )
         probe.run(command, timeout_s=60)
-    from radar_diffusion_ros.data.bag_reader import BagSource
+    from radar_diffusion_ros.data.bags import BagSource
 
     with BagSource(bags["rosbag2"]) as reader:
         start = reader.start_ns * 1e-9
@@ -148,7 +148,7 @@ def test_replay_of_a_missing_bag_fails_clearly(tmp_path):
 
 
 def test_replay_starting_past_the_end_says_so(bags):
-    from radar_diffusion_ros.data.bag_reader import BagSource
+    from radar_diffusion_ros.data.bags import BagSource
 
     with BagSource(bags["rosbag2"]) as reader:
         length_s = reader.duration_s()
@@ -252,7 +252,7 @@ def test_process_failing_on_the_first_frame_removes_its_output_and_errs_on_its_o
     assert "mounting" in errors[0] or "ti_upright" in errors[0], errors[0]
     # The rerun needs no --overwrite.
     assert main(["process", str(bags["rosbag1"]), "--out", str(out), "--quiet", "--no-scan"]) == 0
-    from radar_diffusion_ros.data.bag_reader import BagSource
+    from radar_diffusion_ros.data.bags import BagSource
 
     with BagSource(out) as processed:
         assert set(processed.topics) == {"/radar/dense_points"} and processed.count("/radar/dense_points") == FRAMES
@@ -280,7 +280,7 @@ def test_rosbags_to_rclpy_conversion(bags):
     from sensor_msgs.msg import PointCloud2
     from tf2_msgs.msg import TFMessage
 
-    from radar_diffusion_ros.data.bag_reader import BagSource
+    from radar_diffusion_ros.data.bags import BagSource
     from radar_diffusion_ros.ros.conversions import rclpy_class, to_rclpy
 
     assert rclpy_class("dca1000_device/msg/RadarCubeMsg") is RadarCubeMsg and rclpy_class("nope/msg/X") is None
@@ -360,7 +360,7 @@ def test_replay_into_a_freshly_started_node_gives_one_cloud_per_frame(bag20, tmp
 @pytest.mark.slow
 def test_truncated_bag_is_salvaged_by_replay_and_process(bag20, tmp_path):
     from radar_diffusion_ros.cli import main
-    from radar_diffusion_ros.data.bag_reader import BagSource
+    from radar_diffusion_ros.data.bags import BagSource
 
     default_model()
     bag, cut = bag20

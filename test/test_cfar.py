@@ -5,10 +5,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from radar_diffusion_ros.data.point_targets import point_scatterer_cube
 from radar_diffusion_ros.radar.cfar import CFARParamsError, OSCFARDetector, OSCFARParams
 from radar_diffusion_ros.radar.config import RadarConfig
 from radar_diffusion_ros.radar.rah import RAHBuilder
+from radar_diffusion_ros.sim.point_targets import point_scatterer_cube
 
 CONFIG = RadarConfig.coloradar(with_coupling=False)
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from radar_diffusion_ros.cli import main
-from radar_diffusion_ros.data.point_targets import point_scatterer_cube
 from radar_diffusion_ros.grid import PolarGrid
 from radar_diffusion_ros.radar.adc import cube_to_samples
 from radar_diffusion_ros.radar.config import RadarConfig
+from radar_diffusion_ros.sim.point_targets import point_scatterer_cube
 
 CONFIG = RadarConfig.coloradar()
 

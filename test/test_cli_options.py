@@ -49,9 +49,10 @@ def test_impossible_values_are_refused_in_one_line(tmp_path, monkeypatch, capfd,
 
 
 def test_an_interrupted_simulate_records_only_what_its_recordings_hold(tmp_path, monkeypatch):
-    from radar_diffusion_ros.data import simulator
+    from radar_diffusion_ros.data.frames import PrepareOptions
     from radar_diffusion_ros.data.manifest import MANIFEST, recorded_radar_frames
-    from radar_diffusion_ros.data.prepare import PrepareOptions, SimulationPlan, simulate_recordings
+    from radar_diffusion_ros.sim import sequence as simulator
+    from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
     original = simulator.SequenceSimulator.radar_frame
     calls = {"n": 0}

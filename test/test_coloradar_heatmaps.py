@@ -132,7 +132,8 @@ def test_packaged_heatmap_cfg_is_the_one_written_with_the_calibration(tmp_path):
 
 def test_simulated_export_run_carries_heatmaps_of_every_radar_frame(tmp_path):
     from radar_diffusion_ros.data.coloradar import RadarMessage, open_recording, read_timestamps
-    from radar_diffusion_ros.data.prepare import PrepareError, PrepareOptions, SimulationPlan, simulate_recordings
+    from radar_diffusion_ros.data.frames import PrepareError, PrepareOptions
+    from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
     plan = SimulationPlan(kinds=("hallway",), sequences_per_kind=1, frames_per_sequence=2, seed=3)
     options = PrepareOptions(progress=False, preview=False)

@@ -26,10 +26,10 @@ from radar_diffusion_ros.data.coloradar import (
     parse_stamp,
     write_calibration,
 )
-from radar_diffusion_ros.data.scenes import make_scene
-from radar_diffusion_ros.data.simulator import SequenceParams, SequenceSimulator
 from radar_diffusion_ros.geometry import RigidTransform, SensorRig, TransformError, load_coloradar_transform
 from radar_diffusion_ros.pointcloud2 import read_points
+from radar_diffusion_ros.sim.scenes import make_scene
+from radar_diffusion_ros.sim.sequence import SequenceParams, SequenceSimulator
 
 REPO = Path(__file__).resolve().parents[1]
 

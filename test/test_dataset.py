@@ -11,19 +11,13 @@ from radar_diffusion_ros.cli import main
 from radar_diffusion_ros.data.bev import BEVParams
 from radar_diffusion_ros.data.coloradar import BagWriter
 from radar_diffusion_ros.data.dataset import DatasetSplit, read_meta
-from radar_diffusion_ros.data.prepare import (
-    PrepareError,
-    PrepareOptions,
-    SimulationPlan,
-    prepare_recordings,
-    simulate_dataset,
-    simulate_recordings,
-    voxel_thin,
-)
+from radar_diffusion_ros.data.frames import PrepareError, PrepareOptions, voxel_thin
+from radar_diffusion_ros.data.prepare import prepare_recordings
 from radar_diffusion_ros.grid import PolarGrid
 from radar_diffusion_ros.radar.adc import samples_to_cube
 from radar_diffusion_ros.radar.config import RadarConfig, Waveform
 from radar_diffusion_ros.radar.rah import RAHBuilder, RAHParams
+from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_dataset, simulate_recordings
 
 PLAN = SimulationPlan(
     kinds=("hallway", "outdoor"), sequences_per_kind=2, frames_per_sequence=4, seed=3, test_fraction=0.5

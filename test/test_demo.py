@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from radar_diffusion_ros.cli.demo import account_for_frames, settled
+from radar_diffusion_ros.ros.demo import account_for_frames, settled
 
 
 def status(received, processed, dropped=0, rejected=0, inference_ms=70.0, **extra) -> dict:

@@ -7,8 +7,9 @@ import pytest
 from node_helpers import export_tiny_model
 
 from radar_diffusion_ros.cli import main
-from radar_diffusion_ros.data.prepare import PrepareOptions, SimulationPlan, simulate_dataset
+from radar_diffusion_ros.data.frames import PrepareOptions
 from radar_diffusion_ros.eval.evaluate import PAPER_TABLE_I, paper_column, portable_path
+from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_dataset
 
 
 @pytest.fixture(scope="module")
@@ -168,7 +169,7 @@ def test_portable_path_is_relative_inside_the_working_directory_else_the_name(tm
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory):
     """A 3-frame ColoRadar-style ROS 1 bag with radar and LiDAR."""
-    from radar_diffusion_ros.data.prepare import simulate_recordings
+    from radar_diffusion_ros.sim.sources import simulate_recordings
 
     root = tmp_path_factory.mktemp("evaluate_bag")
     plan = SimulationPlan(kinds=("lab",), sequences_per_kind=1, frames_per_sequence=3, seed=5, test_fraction=0.0)

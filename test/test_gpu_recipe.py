@@ -8,7 +8,7 @@ import onnxruntime as ort
 import pytest
 
 from radar_diffusion_ros.cli import main as cli_main
-from radar_diffusion_ros.model.gpu_recipe import (
+from radar_diffusion_ros.gpu_recipe import (
     MAX_OUTPUT_BYTES,
     OUTPUT_FILES,
     GPURecipeError,

@@ -1,4 +1,5 @@
-"""The import contracts of .importlinter hold: cli/ is the top layer, and no import cycles between siblings.
+"""The import contracts of .importlinter hold: cli/ is the top layer, data/ does not use the simulation
+wing, and no import cycles between siblings.
 
 `lint-imports` (import-linter, requirements-dev.txt) checks them; a copy of the package with a
 violation of each shows that the check would catch one.
@@ -51,7 +52,7 @@ def listed(section: configparser.SectionProxy, key: str) -> set[str]:
 def test_the_import_contracts_hold():
     result = lint_imports(ROOT)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-2000:]
-    assert "Contracts: 2 kept, 0 broken." in result.stdout
+    assert "Contracts: 3 kept, 0 broken." in result.stdout
 
 
 def test_every_module_but_cli_is_below_cli():
@@ -65,13 +66,15 @@ def test_every_module_but_cli_is_below_cli():
     assert listed(section, "source_modules") == top_level - {"radar_diffusion_ros.cli"}
 
 
-def test_an_upward_import_and_a_cycle_break_the_contracts(tmp_path):
+def test_an_upward_import_a_simulator_import_and_a_cycle_break_the_contracts(tmp_path):
     copy = tmp_path / "radar_diffusion_ros"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("models", "calib", "__pycache__", "*.onnx"))
     (copy / "radar" / "upward.py").write_text("from ..cli import main  # noqa: F401\n")
     (copy / "grid.py").write_text((copy / "grid.py").read_text() + "\nfrom . import pipeline  # noqa: E402,F401\n")
+    (copy / "data" / "simulated.py").write_text("from ..sim import sources  # noqa: F401\n")
     result = lint_imports(tmp_path)
     assert result.returncode != 0
     assert "radar_diffusion_ros.radar.upward -> radar_diffusion_ros.cli" in result.stdout
     assert "No cycles are allowed in radar_diffusion_ros." in result.stdout
-    assert "Contracts: 0 kept, 2 broken." in result.stdout
+    assert "radar_diffusion_ros.data.simulated -> radar_diffusion_ros.sim.sources" in result.stdout
+    assert "Contracts: 0 kept, 3 broken." in result.stdout

@@ -10,13 +10,8 @@ import pytest
 import yaml
 
 from radar_diffusion_ros.geometry import TransformError, load_coloradar_transform
-from radar_diffusion_ros.ros.parameters import (
-    BRIDGE_PARAMETERS,
-    NODE_DYNAMIC,
-    NODE_INPUT_TOPIC,
-    NODE_OUTPUT_TOPICS,
-    NODE_PARAMETERS,
-)
+from radar_diffusion_ros.ros.bridge_parameters import BRIDGE_PARAMETERS
+from radar_diffusion_ros.ros.node_parameters import NODE_DYNAMIC, NODE_INPUT_TOPIC, NODE_OUTPUT_TOPICS, NODE_PARAMETERS
 from radar_diffusion_ros.ros.static_tf import COLORADAR_RADAR_EXTRINSICS, static_transform_arguments
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from radar_diffusion_ros.eval.metrics import FrameMetrics, frame_metrics, summarize
+from radar_diffusion_ros.metrics import FrameMetrics, frame_metrics, summarize
 
 
 def test_hand_computed_chamfer_hausdorff_and_f_score():
@@ -74,7 +74,7 @@ def test_summary_of_nothing_and_bad_shapes():
 
 
 def test_chamfer_splits_into_hallucination_and_miss_by_range_band():
-    from radar_diffusion_ros.eval.metrics import range_band_names
+    from radar_diffusion_ros.metrics import range_band_names
 
     gt = np.array([[1.0, 0.0], [5.0, 0.0]])
     # One prediction on a GT point, one 2 m away from any at 10 m range (a hallucination).

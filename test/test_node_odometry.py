@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from node_helpers import InProcessNode, default_model, wait_until
 
-from radar_diffusion_ros.data.prepare import SimulationPlan, simulate_recordings
+from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
 pytestmark = pytest.mark.ros
 FRAMES = 20
@@ -75,7 +75,7 @@ def replay_in_lock_step(bag, probe: Probe, frame_timeout_s: float = 120.0) -> in
     """
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from radar_diffusion_ros.data.bag_reader import BagSource
+    from radar_diffusion_ros.data.bags import BagSource
     from radar_diffusion_ros.ros.bag_replay import RADAR_TOPIC
     from radar_diffusion_ros.ros.conversions import rclpy_class, to_rclpy
 

@@ -168,7 +168,7 @@ def test_simulated_datasets_record_their_mounting(tmp_path):
 @pytest.fixture(scope="module")
 def mounted_recordings(tmp_path_factory):
     """Short simulated recordings of both mountings, of one-sided scenes, in each recording format."""
-    from radar_diffusion_ros.data.prepare import SimulationPlan, simulate_recordings
+    from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
     root = tmp_path_factory.mktemp("mounted")
     cases = {}

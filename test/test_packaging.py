@@ -181,7 +181,7 @@ sys.meta_path.insert(0, Blocked())
 import rclpy
 from radar_diffusion_ros.ros import bag_replay, bridge, node
 from radar_diffusion_ros.cli import process
-from radar_diffusion_ros.data.bag_reader import BagSource
+from radar_diffusion_ros.data.bags import BagSource
 
 rclpy.init()
 started = node.RadarDiffusionNode()

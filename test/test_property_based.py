@@ -271,7 +271,7 @@ def test_bag_readers_raise_only_recording_errors(tmp_path_factory, content, suff
 @pytest.mark.parametrize("keep", [0.3, 0.6, 0.9])
 def test_truncated_real_bag_reads_the_valid_frames(tmp_path, keep):
     from radar_diffusion_ros.data.coloradar import RecordingError, open_recording
-    from radar_diffusion_ros.data.prepare import SimulationPlan, simulate_recordings
+    from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
     plan = SimulationPlan(kinds=("lab",), sequences_per_kind=1, frames_per_sequence=6, seed=2, test_fraction=0.0)
     simulate_recordings(tmp_path / "rec", plan, "rosbag1", log=lambda *a, **k: None)

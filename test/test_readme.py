@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radar_diffusion_ros.ros.parameters import NODE_DYNAMIC, NODE_PARAMETERS
+from radar_diffusion_ros.ros.node_parameters import NODE_DYNAMIC, NODE_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -192,8 +192,9 @@ def inputs(tmp_path_factory):
     """Small stand-ins for the README's files: a 3-frame one-sided simulated recording (radar, LiDAR,
     calibration), one of its frames as frame_42.bin and cube.npy, and the ColoRadar waveform as radar.cfg."""
     from radar_diffusion_ros import resources
-    from radar_diffusion_ros.data.bag_reader import BagSource
-    from radar_diffusion_ros.data.prepare import PrepareOptions, SimulationPlan, simulate_recordings
+    from radar_diffusion_ros.data.bags import BagSource
+    from radar_diffusion_ros.data.frames import PrepareOptions
+    from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
     root = tmp_path_factory.mktemp("readme")
     plan = SimulationPlan(kinds=("side_wall",), sequences_per_kind=1, frames_per_sequence=3, seed=4, test_fraction=0)

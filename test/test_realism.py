@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from radar_diffusion_ros.cli import main
-from radar_diffusion_ros.data.prepare import PrepareOptions, SimulationPlan, simulate_dataset
+from radar_diffusion_ros.data.frames import PrepareOptions
 from radar_diffusion_ros.eval.realism import half_power_widths_deg, pixel_auc, realism_report, structure_widths_deg
+from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_dataset
 
 
 @pytest.fixture(scope="module")

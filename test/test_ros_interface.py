@@ -229,7 +229,8 @@ def test_unreadable_parameters_file_and_bad_ros_args_end_in_one_line(tmp_path, c
 
 
 def test_parameter_table_validates_descriptors_and_settings():
-    from radar_diffusion_ros.ros.parameters import NODE_PARAMETERS, ParameterTable, Settings, Spec
+    from radar_diffusion_ros.ros.node_parameters import NODE_PARAMETERS
+    from radar_diffusion_ros.ros.parameters import ParameterTable, Settings, Spec
 
     table = ParameterTable([Spec("mounting", "upright", "how the radar is mounted", choices=("upright", "flipped"))])
     assert table.validate("mounting", "flipped") is None

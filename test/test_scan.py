@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from radar_diffusion_ros.data.raycast import SceneGeometry, cast
 from radar_diffusion_ros.grid import GridError, PolarGrid
 from radar_diffusion_ros.scan import Scan, scan_from_bev
+from radar_diffusion_ros.sim.raycast import SceneGeometry, cast
 
 GRID = PolarGrid()
 LEFT_WALL_M, RIGHT_WALL_M = 1.2, 1.6  # y of the corridor's walls: +1.2 m (left), -1.6 m (right); open ahead

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from radar_diffusion_ros.data.prepare import SimulationPlan
-from radar_diffusion_ros.data.scenes import ONE_SIDED_KINDS, SCENE_KINDS, make_scene
-from radar_diffusion_ros.data.scenes.one_sided import path_frame
-from radar_diffusion_ros.data.simulator import LidarSimulator
 from radar_diffusion_ros.geometry import RigidTransform
+from radar_diffusion_ros.sim.lidar import LidarSimulator
+from radar_diffusion_ros.sim.scenes import ONE_SIDED_KINDS, SCENE_KINDS, make_scene
+from radar_diffusion_ros.sim.scenes.one_sided import path_frame
+from radar_diffusion_ros.sim.sources import SimulationPlan
 
 LIDAR = LidarSimulator()
 

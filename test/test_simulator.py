@@ -5,24 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from radar_diffusion_ros.data import raycast
-from radar_diffusion_ros.data.scenes import SCENE_KINDS, SceneBuilder, Trajectory, make_scene, material_array
-from radar_diffusion_ros.data.simulator import (
-    LidarSimParams,
-    LidarSimulator,
-    RadarSimParams,
-    RadarSimulator,
-    Scatterers,
-    SequenceParams,
-    SequenceSimulator,
-    coupling_time_signal,
-    synthesize_cube,
-)
 from radar_diffusion_ros.geometry import RigidTransform
 from radar_diffusion_ros.grid import PolarGrid
 from radar_diffusion_ros.radar.adc import samples_to_cube
 from radar_diffusion_ros.radar.config import RadarConfig
 from radar_diffusion_ros.radar.rah import RAHBuilder, RAHParams
+from radar_diffusion_ros.sim import raycast
+from radar_diffusion_ros.sim.lidar import LidarSimParams, LidarSimulator
+from radar_diffusion_ros.sim.radar import RadarSimParams, RadarSimulator
+from radar_diffusion_ros.sim.scenes import SCENE_KINDS, SceneBuilder, Trajectory, make_scene, material_array
+from radar_diffusion_ros.sim.sequence import SequenceParams, SequenceSimulator
+from radar_diffusion_ros.sim.signal import Scatterers, coupling_time_signal, synthesize_cube
 
 C = 299_792_458.0
 CONFIG = RadarConfig.coloradar(with_coupling=False)

@@ -31,12 +31,12 @@ def timings_ms(function, inputs, warmup: int = 3) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..data.point_targets import point_scatterer_cube
     from ..radar.adc import cube_to_samples, samples_to_cube
     from ..radar.cfar import OSCFARDetector
     from ..radar.config import RadarConfig
     from ..radar.rah import RAHBuilder
     from ..radar.reference import reference_rah
+    from ..sim.point_targets import point_scatterer_cube
 
     config = RadarConfig.coloradar()
     rng = np.random.default_rng(0)

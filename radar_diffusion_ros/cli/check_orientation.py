@@ -40,78 +40,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _paired_frames(recording, max_offset_s: float, counts: dict):
-    from ..data.coloradar import LidarMessage, RadarMessage, pair_frames
-
-    def counted(messages):
-        for msg in messages:
-            if isinstance(msg, RadarMessage):
-                counts["radar"] += 1
-            elif isinstance(msg, LidarMessage):
-                counts["lidar"] += 1
-            yield msg
-
-    return pair_frames(counted(recording.messages()), max_offset_s)
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..data.bev import BEVBuilder
-    from ..data.coloradar import Calibration, RecordingError, open_recording
-    from ..eval.orientation_check import HeatmapComparison, OrientationChecker, save_orientation_figure
-    from ..radar.adc import RadarFrameError, samples_to_cube
-    from ..radar.coloradar_heatmap import HeatmapError
-    from ..radar.config import RadarConfigError
+    from ..eval.orientation_check import OrientationCheckError, save_orientation_figure
+    from ..eval.orientation_run import check_recording
 
-    if args.frames < 1 or args.stride < 1:
-        raise CliError("--frames and --stride must be at least 1")
     try:
-        calibration = Calibration.from_dir(args.calib) if args.calib else Calibration.for_root(args.recording.parent)
-        recording = open_recording(args.recording, calibration)
-    except RecordingError as exc:
-        raise CliError(str(exc)) from None
-    radar_config = calibration.radar.with_orientation(args.array_orientation)
-    heatmaps = None if args.no_heatmaps else _open_heatmaps(args.recording)
-    counts = {"radar": 0, "lidar": 0}
-    checker = comparison = shown = None
-    bev = BEVBuilder(lidar_to_radar=calibration.rig.lidar_to_radar)
-    try:
-        for i, pair in enumerate(_paired_frames(recording, args.max_offset, counts)):
-            if i % args.stride:
-                continue
-            if checker is None:
-                checker = OrientationChecker(radar_config.with_waveform(pair.radar.waveform), bev.grid)
-                if heatmaps is not None:
-                    comparison = HeatmapComparison(checker.config, heatmaps.config)
-            target, lidar_points = bev(pair.lidar.points)
-            cube = samples_to_cube(pair.radar.samples, pair.radar.waveform)
-            views = checker.add_frame(cube, target, lidar_points)
-            recorded = _heatmap_at(heatmaps, pair.radar.stamp_ns)
-            if comparison is not None and recorded is not None:
-                comparison.add_frame(cube, recorded)
-            if shown is None or len(lidar_points) > len(shown.lidar_points):
-                shown = views
-            if checker.frames >= args.frames:
-                break
-    except (RecordingError, RadarFrameError, RadarConfigError, HeatmapError) as exc:
-        raise CliError(f"{args.recording}: {exc}") from None
-    for warning in recording.warnings:
-        print(f"warning: {warning}")
-    if counts["radar"] == 0:
-        raise CliError(f"{args.recording}: no radar frames (dca1000_device/RadarCubeMsg or single_chip/adc_samples)")
-    if counts["lidar"] == 0:
-        raise CliError(f"{args.recording}: no LiDAR scans (sensor_msgs/PointCloud2 or lidar/pointclouds)")
-    if checker is None:
-        raise CliError(
-            f"{args.recording}: none of its {counts['radar']} radar frames has a LiDAR scan within {args.max_offset} s"
+        result = check_recording(
+            args.recording,
+            args.calib,
+            args.array_orientation,
+            args.frames,
+            args.stride,
+            args.max_offset,
+            heatmaps=not args.no_heatmaps,
+            warn=lambda message: print(f"warning: {message}"),
         )
-    verdict = checker.verdict()
-    if comparison is not None:
-        verdict.heatmaps = comparison.summary()
+    except OrientationCheckError as exc:
+        raise CliError(str(exc)) from None
+    verdict = result.verdict
     args.out.mkdir(parents=True, exist_ok=True)
     figure = save_orientation_figure(
         args.out / "check_orientation.png",
-        checker.grid,
-        shown,
+        result.grid,
+        result.shown,
         verdict,
         title=f"{args.recording.name}: one frame both ways",
     )
@@ -122,30 +73,6 @@ def run(args: argparse.Namespace) -> int:
     if verdict.best is None:
         return EXIT_NO_VERDICT
     return 0 if verdict.configured_fits else EXIT_MIRROR_FITS
-
-
-def _open_heatmaps(recording: Path):
-    """The run folder's ColoRadar heatmaps, or None when it carries none (bags carry none here)."""
-    from ..data.coloradar.heatmaps import HEATMAP_DIR, HeatmapReader
-    from ..radar.coloradar_heatmap import HeatmapError
-
-    if not (recording / HEATMAP_DIR / "data").is_dir():
-        return None
-    try:
-        return HeatmapReader(recording)
-    except HeatmapError as exc:
-        raise CliError(f"{recording}: {exc}") from None
-
-
-def _heatmap_at(heatmaps, stamp_ns: int, tolerance_ns: int = 5_000_000):
-    """The recorded heatmap of the radar frame at ``stamp_ns`` (the same frame: within 5 ms), or None."""
-    if heatmaps is None or not len(heatmaps):
-        return None
-    stamps = heatmaps.stamps_ns
-    index = min(range(len(stamps)), key=lambda i: abs(stamps[i] - stamp_ns))
-    if abs(stamps[index] - stamp_ns) > tolerance_ns:
-        return None
-    return heatmaps.heatmap(index)
 
 
 def _finite(value):

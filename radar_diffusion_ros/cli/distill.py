@@ -45,15 +45,5 @@ def _teacher_preset(path: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = config_from_args(
-        args,
-        "cd",
-        preset=_teacher_preset(args.teacher),
-        teacher=args.teacher,
-        num_scales=args.num_scales,
-        target_ema=args.target_ema,
-        distance=args.distance,
-        dropout=args.dropout,
-        clamp_teacher=not args.no_clamp_teacher,
-    )
+    config = config_from_args(args, "cd", preset=_teacher_preset(args.teacher), clamp_teacher=not args.no_clamp_teacher)
     return run_training(config, not args.no_progress)

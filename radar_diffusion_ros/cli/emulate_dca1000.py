@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 from . import CliError
@@ -135,40 +134,29 @@ def run(args: argparse.Namespace) -> int:
         )
     except (EmulatorError, OSError) as exc:
         raise CliError(str(exc)) from None
+    _print_connection(emulator, source, waveform, cfg_path, args.data_port)
+    emulator.serve(args.duration, start_recording=args.start_recording)
+    print(emulator.summary())
+    return 0
+
+
+def _print_connection(emulator, source, waveform, cfg_path, data_port: int) -> None:
+    """Where the emulator listens and the dca1000_bridge command line that connects to it."""
     host, port = emulator.config_address
     bridge_args = [
         "-p host_ip:=127.0.0.1",
         "-p fpga_ip:=127.0.0.1",
         "-p config_port:=0",
         f"-p fpga_config_port:={port}",
-        f"-p data_port:={args.data_port}",
+        f"-p data_port:={data_port}",
         f"-p radar_cfg:={cfg_path}",
     ]
     if emulator.radar_port:
         bridge_args.append(f"-p radar_port:={emulator.radar_port}")
-    print(f"DCA1000 emulator: FPGA config on {host}:{port}, data to 127.0.0.1:{args.data_port}")
+    print(f"DCA1000 emulator: FPGA config on {host}:{port}, data to 127.0.0.1:{data_port}")
     print(
         f"frames: {source.name}, {' x '.join(map(str, waveform.cube_shape))} at {1 / emulator.frame_period_s:.2f} frames/s"
     )
     if emulator.radar_port:
         print(f"radar CLI (pseudo-terminal): {emulator.radar_port}")
     print("bridge: dca1000_bridge --ros-args " + " ".join(bridge_args), flush=True)
-    emulator.start()
-    if args.start_recording:
-        emulator.start_recording()
-    deadline = time.monotonic() + args.duration if args.duration else None
-    try:
-        while deadline is None or time.monotonic() < deadline:
-            if emulator.finished.is_set():
-                break
-            time.sleep(0.1)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emulator.stop()
-    incomplete = sum(not frame.complete for frame in emulator.sent)
-    print(
-        f"sent {len(emulator.sent)} frames ({incomplete} with undelivered bytes) in {emulator.packets_sent} packets, "
-        f"{len(emulator.commands)} DCA1000 commands, {len(emulator.radar_lines)} radar CLI lines"
-    )
-    return 0

@@ -17,7 +17,7 @@ from . import CliError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..model.gpu_recipe import GPURecipeSettings
+    from ..gpu_recipe import GPURecipeSettings
 
     d = GPURecipeSettings(out="")
     parser.add_argument(
@@ -57,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..model.gpu_recipe import GPURecipeError, GPURecipeSettings, run_gpu_recipe
+    from ..gpu_recipe import GPURecipeError, GPURecipeSettings, run_gpu_recipe
     from ..model.train_config import TrainingError
 
     try:

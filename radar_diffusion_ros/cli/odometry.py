@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from ..model.providers import PROVIDERS_HELP
@@ -61,7 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _plan(args):
-    from ..data.prepare import PrepareError, SimulationPlan
+    from ..data.frames import PrepareError
+    from ..sim.sources import SimulationPlan
 
     try:
         plan = SimulationPlan(
@@ -101,12 +101,12 @@ def _sequences(args):
 
 def run(args: argparse.Namespace) -> int:
     from .. import resources
+    from ..eval.evaluation_run import EvaluationError, parse_cfar_params
     from ..model.runner import ConsistencyRunner, ModelError
     from ..odometry.backends import make_odometry
-    from ..odometry.benchmark import INPUTS, BenchmarkOptions, run_benchmark
+    from ..odometry.benchmark import INPUTS, BenchmarkOptions
     from ..odometry.registration import OdometryError, OdometryParams
-    from ..odometry.report import write_report
-    from .evaluate import cfar_params
+    from ..odometry.report import benchmark_and_report
 
     inputs = tuple(i.strip() for i in args.inputs.split(",") if i.strip())
     if not inputs or set(inputs) - set(INPUTS):
@@ -133,7 +133,10 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"model: {exc}") from None
     for warning in runner.provider_warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    cfar = cfar_params(args.cfar_params)[0] if args.cfar_params else None
+    try:
+        cfar = parse_cfar_params(args.cfar_params)[0] if args.cfar_params else None
+    except EvaluationError as exc:
+        raise CliError(str(exc)) from None
     options = BenchmarkOptions(
         odometry=odometry,
         point_placement=args.point_placement,
@@ -142,29 +145,7 @@ def run(args: argparse.Namespace) -> int:
         cfar_params=cfar,
         inputs=inputs,
     )
-    started = time.perf_counter()
-    results = run_benchmark(sequences, runner, options, progress=not args.quiet)
-    elapsed = time.perf_counter() - started
-    header = (
-        f"# radar-diffusion odometry\n\nSource: {source}. Model {runner.model_path.name} (sha256 "
-        f"{runner.model_sha256[:12]}), threshold {options.threshold or runner.metadata.threshold:g}, dense points at "
-        f"{options.point_placement}; OS-CFAR {'given' if cfar else 'as the node publishes it'}; odometry "
-        f"{odometry.backend} ({odometry.method if odometry.backend == 'small_gicp' else 'KISS-ICP'}), "
-        f"frame-to-map, SE(2), in the radar frame with the rig's extrinsics, the base's pose in the odometry frame. "
-        f"{elapsed:.0f} s."
-    )
-    meta = {
-        "source": source,
-        "model": runner.model_path.name,
-        "model_sha256": runner.model_sha256,
-        "threshold": options.threshold or runner.metadata.threshold,
-        "point_placement": options.point_placement,
-        "cfar_params": cfar.to_dict() if cfar else None,
-        "odometry": odometry.to_dict(),
-        "seconds": round(elapsed, 1),
-        "command": " ".join(sys.argv),
-    }
-    files = write_report(results, args.out, header, meta)
+    files = benchmark_and_report(sequences, runner, options, source, args.out, progress=not args.quiet)
     print(files["markdown"].read_text())
     print(f"wrote {args.out}/odometry.md, odometry.json, trajectories.png and the TUM files")
     return 0

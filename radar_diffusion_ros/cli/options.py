@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
@@ -79,3 +80,14 @@ def add_coupling(parser: argparse.ArgumentParser) -> None:
 def coupling_choice(args: argparse.Namespace):
     """What ``--coupling`` / ``--no-coupling`` select (a ``radar.frontend.CouplingChoice``)."""
     return False if args.no_coupling else (args.coupling or True)
+
+
+def settings_from_args(cls, args: argparse.Namespace, **overrides):
+    """The settings dataclass ``cls`` from the parsed options of the same names (and ``overrides``).
+
+    The one place where options become a workflow's settings: a command declares its options with
+    the dataclass fields' names as ``dest``, and fields without an option keep their defaults.
+    """
+    names = {f.name for f in dataclasses.fields(cls)}
+    values = {name: value for name, value in vars(args).items() if name in names}
+    return cls(**{**values, **overrides})

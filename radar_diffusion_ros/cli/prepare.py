@@ -52,7 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..data.coloradar import RecordingError
-    from ..data.prepare import PrepareError, PrepareOptions, prepare_recordings
+    from ..data.frames import PrepareError, PrepareOptions
+    from ..data.prepare import prepare_recordings
 
     if args.out.exists() and any(args.out.iterdir()):
         raise CliError(f"{args.out}: exists and is not empty")

@@ -14,7 +14,7 @@ FORMATS = ("dataset", "rosbag1", "rosbag2", "export")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..data.scenes import SCENE_KINDS
+    from ..sim.scenes import SCENE_KINDS
 
     parser.add_argument("--out", type=Path, required=True, help="output folder (a dataset, or a root of runs)")
     parser.add_argument(
@@ -72,7 +72,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..data.prepare import PrepareError, PrepareOptions, SimulationPlan, simulate_dataset, simulate_recordings
+    from ..data.frames import PrepareError, PrepareOptions
+    from ..sim.sources import SimulationPlan, simulate_dataset, simulate_recordings
 
     kinds = tuple(k.strip() for k in args.scenes.split(",") if k.strip())
     try:

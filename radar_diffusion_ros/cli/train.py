@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
+from .options import settings_from_args
 
 
 def add_precision_argument(parser: argparse.ArgumentParser) -> None:
@@ -122,35 +123,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace, mode: str, **extra):
+    """The TrainConfig of the options (fields by their option names; the inverted switches and ``extra`` set here)."""
     from ..model.training import TrainConfig, TrainingError
 
-    values = dict(
-        mode=mode,
-        dataset=args.dataset,
-        out=args.out,
-        history_frames=args.history,
-        steps=args.steps,
-        batch_size=args.batch_size,
-        lr=args.lr,
-        ema_decay=args.ema_decay,
-        seed=args.seed,
-        checkpoint_every=args.checkpoint_every,
-        log_every=args.log_every,
-        lpips_weights=args.lpips_weights,
-        flip=not args.no_flip,
-        grad_clip=args.grad_clip,
-        threads=args.threads,
-        device=args.device,
-        precision=args.precision,
-        restart=args.restart,
-        preview=not args.no_preview,
-        scene_weights=scene_weights(args),
-        compile=args.compile,
-        channels_last=args.channels_last,
-    )
-    values.update(extra)
     try:
-        return TrainConfig(**values)
+        return settings_from_args(
+            TrainConfig,
+            args,
+            mode=mode,
+            history_frames=args.history,
+            flip=not args.no_flip,
+            preview=not args.no_preview,
+            scene_weights=scene_weights(args),
+            **extra,
+        )
     except TrainingError as exc:
         raise CliError(str(exc)) from None
 
@@ -167,14 +153,5 @@ def run_training(config, progress: bool) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = config_from_args(
-        args,
-        "edm",
-        preset=args.preset,
-        mse_weight=args.mse_weight,
-        lpips_weight=args.lpips_weight,
-        dropout=args.dropout,
-        init_weights=args.init_weights,
-        occupied_weight=args.occupied_weight,
-    )
+    config = config_from_args(args, "edm")
     return run_training(config, not args.no_progress)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
+from .options import settings_from_args
 from .train import (
     add_occupied_weight_argument,
     add_precision_argument,
@@ -87,29 +88,12 @@ def run(args: argparse.Namespace) -> int:
     from ..model.recipe import Recipe, run_recipe
     from ..model.training import TrainingError
 
-    recipe = Recipe(
-        dataset=args.dataset,
-        out=args.out,
+    recipe = settings_from_args(
+        Recipe,
+        args,
         history_frames=args.history,
-        batch_size=args.batch_size,
-        teacher_steps=args.teacher_steps,
-        teacher_lr=args.teacher_lr,
-        distill_steps=args.distill_steps,
-        distill_lr=args.distill_lr,
-        ema_decay=args.ema_decay,
-        teacher_dropout=args.teacher_dropout,
-        init_teacher=args.init_teacher,
-        num_scales=args.num_scales,
-        lpips_weights=args.lpips_weights,
-        seed=args.seed,
-        threads=args.threads,
-        checkpoint_every=args.checkpoint_every,
         tune_threshold=not args.no_tune_threshold,
-        precision=args.precision,
         scene_weights=scene_weights(args),
-        occupied_weight=args.occupied_weight,
-        compile=args.compile,
-        channels_last=args.channels_last,
     )
     try:
         summary = run_recipe(recipe, progress=not args.no_progress)

@@ -26,7 +26,7 @@ def recorded_radar_frames(path: Path, fmt: str) -> int:
         return len(list((path / "single_chip" / "adc_samples" / "data").glob("frame_*.bin")))
     if not path.exists():
         return 0
-    from .bag_reader import BagError, BagSource
+    from .bags import BagError, BagSource
     from .rosmsgs import RADAR_CUBE_TOPIC
 
     try:

@@ -1,7 +1,8 @@
 """The default model's card: targets, lineage, per-scene verdicts and the README's model section.
 
 Built from a ``train-default`` run's ``recipe.json``, the model's metadata and an ``evaluate``
-report; ``cli/model_card.py`` installs the files and writes what these functions return.
+report; :func:`radar_diffusion_ros.eval.card_install.install_model` installs the files and writes
+what these functions return.
 """
 
 from __future__ import annotations

@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..grid import PolarGrid
+from ..metrics import frame_metrics
 from ..radar.cfar import OSCFARDetector
 from ..radar.config import RadarConfig
 from ..radar.orientation import ArrayOrientation
 from ..radar.rah import RAHBuilder, RAHParams
-from .metrics import frame_metrics
 
 # A verdict needs both metrics to agree and this much margin: the losing mounting's mean Chamfer
 # at least this factor above the winner's, and the winner ahead on correlation in most frames.

@@ -25,12 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from ..data.dataset import LEGACY_ARRAY_ORIENTATION, DatasetSplit
+from ..metrics import frame_metrics, summarize
 from ..radar.adc import samples_to_cube
 from ..radar.cfar import OSCFARDetector, OSCFARParams
 from ..radar.frontend import rah_builder_for_dataset
 from ..radar.rah import RAHBuilder
-from .evaluate import PAPER_TABLE_I, CFARMethod, evaluate, paper_column, select_frames, write_report
-from .metrics import frame_metrics, summarize
+from .evaluate import PAPER_TABLE_I, CFARMethod, evaluate, paper_column, select_frames
+from .report import write_report
 
 
 def _summary_dict(summary) -> dict:
@@ -100,8 +101,10 @@ class _NoExtrinsicTruth:
         self._sim = {}
 
     def _simulator(self, name: str):
-        from ..data.scenes import make_scene
-        from ..data.simulator import LidarSimParams, RadarSimParams, SequenceParams, SequenceSimulator
+        from ..sim.lidar import LidarSimParams
+        from ..sim.radar import RadarSimParams
+        from ..sim.scenes import make_scene
+        from ..sim.sequence import SequenceParams, SequenceSimulator
 
         if name not in self._sim:
             spec = self.specs[name]

@@ -3,7 +3,7 @@
 The shipped model's card states its metrics on the whole simulated test split and, in
 ``evaluation.json``, on a handful of test frames named by (sequence, frame). Their radar frames
 and RAHs are simulated again, bit for bit, from the seeds recorded in the dataset
-(``data/prepare.py`` builds each row with ``simulate_frame``; regeneration runs in a spawned
+(``sim/sources.py`` builds each row with ``simulate_frame``; regeneration runs in a spawned
 process with single-threaded BLAS, like the dataset's workers). Their BEV targets are stored in
 ``evaluation.json`` (bit-packed): Patchwork++ adapts to the scans it has seen, so a target depends
 on the frames before it and cannot be rebuilt from one frame alone. Anyone, CI included, can then
@@ -18,13 +18,14 @@ import os
 import numpy as np
 
 from ..data.bev import BEVParams
-from ..data.prepare import FrameProcessor, PrepareOptions, SimulationPlan, sequence_simulator, simulate_frame
+from ..data.frames import FrameProcessor, PrepareOptions
 from ..grid import PolarGrid
+from ..metrics import frame_metrics, summarize
 from ..radar.adc import samples_to_cube
 from ..radar.cfar import OSCFARDetector, OSCFARParams
 from ..radar.rah import RAHParams
+from ..sim.sources import SimulationPlan, sequence_simulator, simulate_frame
 from .evaluate import ground_truth_points
-from .metrics import frame_metrics, summarize
 
 
 def choose_frames(meta, per_scene: int = 6, frame_step: int = 20) -> list[dict]:

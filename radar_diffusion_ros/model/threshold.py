@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..data.dataset import DatasetSplit
-from ..eval.metrics import frame_metrics
+from ..metrics import frame_metrics
 from .runner import load_runner
 
 CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.71, 0.05))

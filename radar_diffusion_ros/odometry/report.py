@@ -217,3 +217,40 @@ def write_report(results: list[SequenceResult], out: Path, header: str, meta: di
     files["json"] = out / "odometry.json"
     files["json"].write_text(json.dumps(_jsonable(record), indent=2, allow_nan=False))
     return files
+
+
+def benchmark_and_report(sequences, runner, options, source: str, out: Path, progress: bool = True) -> dict[str, Path]:
+    """Run the odometry benchmark on ``sequences`` and write its report under ``out``; the files by kind.
+
+    ``source`` says where the sequences come from (a recording, or the simulation plan) for the header.
+    """
+    import sys
+    import time
+
+    from .benchmark import run_benchmark
+
+    odometry, cfar = options.odometry, options.cfar_params
+    started = time.perf_counter()
+    results = run_benchmark(sequences, runner, options, progress=progress)
+    elapsed = time.perf_counter() - started
+    threshold = options.threshold or runner.metadata.threshold
+    header = (
+        f"# radar-diffusion odometry\n\nSource: {source}. Model {runner.model_path.name} (sha256 "
+        f"{runner.model_sha256[:12]}), threshold {threshold:g}, dense points at "
+        f"{options.point_placement}; OS-CFAR {'given' if cfar else 'as the node publishes it'}; odometry "
+        f"{odometry.backend} ({odometry.method if odometry.backend == 'small_gicp' else 'KISS-ICP'}), "
+        f"frame-to-map, SE(2), in the radar frame with the rig's extrinsics, the base's pose in the odometry frame. "
+        f"{elapsed:.0f} s."
+    )
+    meta = {
+        "source": source,
+        "model": runner.model_path.name,
+        "model_sha256": runner.model_sha256,
+        "threshold": threshold,
+        "point_placement": options.point_placement,
+        "cfar_params": cfar.to_dict() if cfar else None,
+        "odometry": odometry.to_dict(),
+        "seconds": round(elapsed, 1),
+        "command": " ".join(sys.argv),
+    }
+    return write_report(results, out, header, meta)

@@ -57,7 +57,7 @@ def _radar_frame_count(path: Path) -> int | None:
     if stamps.is_file():
         return sum(1 for line in stamps.read_text().splitlines() if line.strip())
     try:
-        from ..data.bag_reader import BagSource
+        from ..data.bags import BagSource
 
         with BagSource(path, warn=lambda _message: None) as reader:
             return reader.count("/dca_node/data_cube")
@@ -102,8 +102,8 @@ def recorded_sequences(path: str | Path, array_orientation: str | None = None) -
 
 
 def simulated_sequences(plan) -> list[Sequence]:
-    """The sequences of a :class:`~radar_diffusion_ros.data.prepare.SimulationPlan`, simulated on the fly."""
-    from ..data.prepare import sequence_simulator
+    """The sequences of a :class:`~radar_diffusion_ros.sim.sources.SimulationPlan`, simulated on the fly."""
+    from ..sim.sources import sequence_simulator
 
     sequences = []
     for spec in plan.sequences():

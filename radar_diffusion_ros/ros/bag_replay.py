@@ -25,7 +25,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..data.bag_reader import BagError, BagSource
+from ..data.bags import BagError, BagSource
 from .conversions import ConversionError, rclpy_class, to_rclpy
 from .parameters import StartupError
 from .startup import run_node

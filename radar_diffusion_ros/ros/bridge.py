@@ -23,14 +23,9 @@ from std_msgs.msg import Header
 
 from ..dca1000.session import BRIDGE_ERRORS, BridgeFrame, BridgeSettings, Dca1000Bridge
 from . import diagnostics
+from .bridge_parameters import BRIDGE_OUTPUT_TOPIC, BRIDGE_PARAMETERS
 from .messages import radar_cube_msg, seconds_to_stamp
-from .parameters import (
-    BRIDGE_OUTPUT_TOPIC,
-    BRIDGE_PARAMETERS,
-    StartupError,
-    qos_depth_check,
-    unknown_parameter_warnings,
-)
+from .parameters import StartupError, qos_depth_check, unknown_parameter_warnings
 from .startup import run_node, usage_text
 
 NODE_NAME = "dca1000_bridge"

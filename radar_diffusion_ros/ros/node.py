@@ -36,16 +36,14 @@ from ..radar.frontend import radar_config
 from ..radar.rah import RAHParamsError
 from .diagnostics import DiagnosticsPublisher
 from .messages import image_32fc1, points_to_cloud, scan_message, stamp_to_seconds
-from .parameters import (
+from .node_parameters import (
     NODE_DYNAMIC,
     NODE_INPUT_TOPIC,
     NODE_OUTPUT_TOPICS,
     NODE_PARAMETERS,
-    StartupError,
     node_dynamic_parameters,
-    qos_depth_check,
-    unknown_parameter_warnings,
 )
+from .parameters import StartupError, qos_depth_check, unknown_parameter_warnings
 from .startup import run_node, usage_text
 
 NODE_NAME = "radar_diffusion_node"

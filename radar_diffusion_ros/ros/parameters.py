@@ -1,4 +1,4 @@
-"""One parameter table for every node of the package, and the nodes' topic names.
+"""The parameter framework of the package's nodes (each node's table lives beside it).
 
 A :class:`ParameterTable` lists :class:`Spec` entries (default, description, read-only, numeric
 range, allowed string values, an extra check). :meth:`ParameterTable.declare` declares them with
@@ -7,7 +7,8 @@ the on-set callback (so a bad value in a parameters file fails at start-up with 
 bad ``ros2 param set`` is refused with it) and returns a :class:`Settings` snapshot.
 :func:`unknown_parameter_warnings` names the parameters given to a node that it does not have
 (rclpy ignores them silently), each with the closest known name. The nodes' ``main()`` is
-:func:`radar_diffusion_ros.ros.startup.run_node`.
+:func:`radar_diffusion_ros.ros.startup.run_node`. The tables: ``node_parameters.py``
+(radar_diffusion_node) and ``bridge_parameters.py`` (dca1000_bridge).
 """
 
 from __future__ import annotations
@@ -24,11 +25,6 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-
-from ..pipeline import ONNX_THREADS_RANGE
-from ..radar.orientation import ARRAY_ORIENTATIONS, DEFAULT_ARRAY_ORIENTATION
-from ..subcell import DEFAULT_POINT_PLACEMENT, POINT_PLACEMENTS
-from ..topics import INPUT_TOPIC, OUTPUT_TOPICS
 
 
 class StartupError(RuntimeError):
@@ -246,45 +242,16 @@ def qos_depth_check(low: int = 1, high: int = 100):
     return check
 
 
-# radar_diffusion_node -------------------------------------------------------------------------
-
-# Topics are relative names (topics.py), moved by namespaces and remapped as usual.
-NODE_INPUT_TOPIC = INPUT_TOPIC
-NODE_OUTPUT_TOPICS = OUTPUT_TOPICS
-
-_RETIRED_QOS = (
+RETIRED_QOS = (
     'set the standard qos_overrides.<topic>.<subscription|publisher>.{} parameter instead (docs/node.md "QoS")'
 )
-NODE_RETIRED = {
-    "input_topic": f"remap the input topic instead: --ros-args -r {NODE_INPUT_TOPIC}:=<topic> "
-    "(launch file: input_topic:=<topic>)",
-    "output_topic": f"remap the topic instead: --ros-args -r {NODE_OUTPUT_TOPICS['cloud']}:=<topic>",
-    "cfar_topic": f"remap the topic instead: --ros-args -r {NODE_OUTPUT_TOPICS['cfar']}:=<topic>",
-    "rah_image_topic": f"remap the topic instead: --ros-args -r {NODE_OUTPUT_TOPICS['rah']}:=<topic>",
-    "bev_image_topic": f"remap the topic instead: --ros-args -r {NODE_OUTPUT_TOPICS['bev']}:=<topic>",
-    "qos_reliability": _RETIRED_QOS.format("reliability"),
-    "qos_depth": _RETIRED_QOS.format("depth"),
-    "qos_durability": _RETIRED_QOS.format("durability"),
-    "diagnostics_rate_hz": "use diagnostics_period_s (seconds between /diagnostics updates)",
-}
 
 
-def _not_blank(name: str):
+def not_blank(name: str):
     return lambda value: f"{name} must not be empty" if not str(value).strip() else None
 
 
-def _extrinsics(value) -> str | None:
-    from ..geometry import TransformError
-    from .static_tf import radar_extrinsics
-
-    try:
-        radar_extrinsics(str(value))
-    except TransformError as exc:
-        return f"base_to_radar: {exc}"
-    return None
-
-
-def _diagnostics_specs() -> list[Spec]:
+def diagnostics_specs() -> list[Spec]:
     return [
         Spec(
             "hardware_id",
@@ -293,266 +260,3 @@ def _diagnostics_specs() -> list[Spec]:
         ),
         Spec("diagnostics_period_s", 1.0, "seconds between /diagnostics updates (steady clock)", range=(0.1, 60.0)),
     ]
-
-
-NODE_PARAMETERS = ParameterTable(
-    [
-        Spec("frame_id", "", "frame id of the outputs; empty: the input frame's (or 'radar' if it has none)"),
-        Spec("model_path", "", "ONNX consistency model; empty: the packaged default model"),
-        Spec(
-            "execution_providers",
-            ["CPUExecutionProvider"],
-            "onnxruntime execution providers in order of preference, each NAME[:KEY=VALUE,...], e.g. "
-            "[OpenVINOExecutionProvider:precision=bf16, CPUExecutionProvider]; unavailable ones are skipped with a "
-            "warning",
-        ),
-        Spec(
-            "threads",
-            1,
-            "onnxruntime intra-op threads (1 keeps a core of a 2-core computer free for DDS and the RAH)",
-            range=ONNX_THREADS_RANGE,
-        ),
-        Spec(
-            "spin_wait",
-            False,
-            "onnxruntime worker threads spin between operators instead of sleeping "
-            "(faster on an otherwise idle machine with spare cores)",
-        ),
-        Spec("seed", 0, "seed of the diffusion noise", range=(0, 2**31 - 1)),
-        Spec(
-            "waveform_cfg",
-            "",
-            "expected waveform: ColoRadar waveform_cfg.txt or TI .cfg; empty: packaged ColoRadar; "
-            "frames that differ are rejected",
-        ),
-        Spec("antenna_cfg", "", "antenna_cfg.txt; empty: packaged ColoRadar AWR1843BOOST layout"),
-        Spec(
-            "array_orientation",
-            DEFAULT_ARRAY_ORIENTATION,
-            "mounting of the antenna array: coloradar (the ColoRadar rig as the dataset's tools read it, TI's "
-            "upright board rolled 180 deg) or ti_upright (its mirror image); 'radar-diffusion check-orientation' "
-            "tells which one a recording has",
-            choices=ARRAY_ORIENTATIONS,
-        ),
-        Spec(
-            "coupling_calib",
-            "",
-            "coupling_calib.txt; empty: packaged ColoRadar calibration when it fits the waveform; "
-            "'none': no coupling removal",
-        ),
-        Spec(
-            "publish_odometry",
-            False,
-            "register every dense cloud to a map of the recent ones (small_gicp, SE(2)) and publish the base's pose "
-            "on radar/odometry (nav_msgs/Odometry), after the cloud, in the same worker thread",
-        ),
-        Spec("publish_odom_tf", False, "with publish_odometry: also broadcast odom_frame -> base_frame on /tf"),
-        Spec(
-            "odom_frame",
-            "odom",
-            "frame id of the odometry (the base frame at the first cloud)",
-            check=_not_blank("odom_frame"),
-        ),
-        Spec("base_frame", "base_link", "child frame id of the odometry", check=_not_blank("base_frame")),
-        Spec(
-            "base_to_radar",
-            "coloradar",
-            "the radar's pose in base_frame for the odometry: coloradar (the packaged ColoRadar extrinsics), off "
-            "(base_frame is the radar frame) or a ColoRadar-format base_to_<sensor>.txt",
-            check=_extrinsics,
-        ),
-        *_diagnostics_specs(),
-        Spec(
-            "stale_timeout_s",
-            3.0,
-            "diagnostics turn STALE after this long without input (steady clock)",
-            range=(0.1, 3600.0),
-        ),
-    ],
-    retired=NODE_RETIRED,
-)
-
-NODE_DYNAMIC = (
-    "threshold",
-    "num_steps",
-    "num_samples",
-    "max_range_m",
-    "history_frames",
-    "point_placement",
-    "publish_scan",
-    "publish_cfar",
-    "publish_images",
-)
-
-
-def node_dynamic_parameters(threshold: float, max_range_m: float) -> ParameterTable:
-    """The run-time tunables; their defaults and limits come from the loaded model."""
-    return ParameterTable(
-        [
-            Spec(
-                "threshold",
-                float(threshold),
-                "BEV probability above which a pixel becomes a point",
-                read_only=False,
-                range=(0.0, 0.999),
-            ),
-            Spec(
-                "num_steps",
-                1,
-                "consistency sampling steps (1 = one-step; more re-noise on the Karras schedule)",
-                read_only=False,
-                range=(1, 40),
-            ),
-            Spec(
-                "num_samples",
-                1,
-                "noise samples per frame in one batch; >1 gives per-point agreement as intensity",
-                read_only=False,
-                range=(1, 16),
-            ),
-            Spec(
-                "max_range_m",
-                float(max_range_m),
-                "points beyond this range are not published",
-                read_only=False,
-                range=(0.1, float(max_range_m)),
-            ),
-            Spec(
-                "history_frames",
-                1,
-                "average the predicted BEV over the last N frames",
-                read_only=False,
-                range=(1, 30),
-            ),
-            Spec(
-                "point_placement",
-                DEFAULT_POINT_PLACEMENT,
-                "where a BEV cell's point sits: centre (the cell centre) or subcell (the probability-weighted centre "
-                "of its range and azimuth neighbours; needed by scan registration)",
-                read_only=False,
-                choices=POINT_PLACEMENTS,
-            ),
-            Spec(
-                "publish_scan",
-                True,
-                f"publish {NODE_OUTPUT_TOPICS['scan']} (sensor_msgs/LaserScan: nearest occupied cell per azimuth bin) "
-                "for 2-D SLAM and planners",
-                read_only=False,
-            ),
-            Spec(
-                "publish_cfar",
-                False,
-                f"also publish the OS-CFAR baseline cloud on {NODE_OUTPUT_TOPICS['cfar']} (not advertised while off)",
-                read_only=False,
-            ),
-            Spec(
-                "publish_images",
-                False,
-                f"also publish the RAH and predicted BEV as 32FC1 images on {NODE_OUTPUT_TOPICS['rah']} and "
-                f"{NODE_OUTPUT_TOPICS['bev']} (not advertised while off)",
-                read_only=False,
-            ),
-        ]
-    )
-
-
-# dca1000_bridge -------------------------------------------------------------------------------
-
-BRIDGE_OUTPUT_TOPIC = NODE_INPUT_TOPIC
-BRIDGE_RETIRED = {
-    "topic": f"remap the topic instead: --ros-args -r {BRIDGE_OUTPUT_TOPIC}:=<topic>",
-    "qos_reliability": _RETIRED_QOS.format("reliability"),
-    "qos_depth": _RETIRED_QOS.format("depth"),
-}
-
-
-def _file_exists(name: str):
-    from pathlib import Path
-
-    return lambda value: None if Path(value).is_file() else f"{name}: no such file: {value}"
-
-
-def _ipv4(name: str):
-    import ipaddress
-
-    def check(value):
-        try:
-            ipaddress.IPv4Address(value)
-        except ValueError:
-            return f"{name}: {value!r} is not an IPv4 address"
-        return None
-
-    return check
-
-
-def _bridge_table() -> ParameterTable:
-    from .. import resources
-    from ..dca1000.lvds import IQ_ORDERS
-
-    return ParameterTable(
-        [
-            Spec(
-                "radar_cfg",
-                str(resources.COLORADAR_TI_CFG),
-                "TI mmWave CLI .cfg of the radar (sent over its UART); default: the ColoRadar waveform the "
-                "default model expects",
-                check=_file_exists("radar_cfg"),
-            ),
-            Spec(
-                "radar_port", "", "radar CLI serial port (e.g. /dev/ttyACM0); empty: the radar is configured elsewhere"
-            ),
-            Spec("radar_baud", 115200, "radar CLI baud rate", range=(1200, 3000000)),
-            Spec("radar_timeout_s", 2.0, "seconds to wait for the radar's 'Done' per line", range=(0.1, 60.0)),
-            Spec("host_ip", "192.168.33.30", "this host's address on the DCA1000 network", check=_ipv4("host_ip")),
-            Spec("fpga_ip", "192.168.33.180", "the DCA1000 FPGA's address", check=_ipv4("fpga_ip")),
-            Spec("config_port", 4096, "host UDP port for DCA1000 configuration replies (0: any)", range=(0, 65535)),
-            Spec("fpga_config_port", 4096, "the DCA1000's UDP configuration port", range=(1, 65535)),
-            Spec("data_port", 4098, "host UDP port the DCA1000 streams ADC data to", range=(1, 65535)),
-            Spec("allow_remote", False, "allow non-loopback addresses (true for real hardware)"),
-            Spec(
-                "configure_dca", True, "configure and start the DCA1000 (false: it is started elsewhere, only listen)"
-            ),
-            Spec(
-                "iq_order",
-                "auto",
-                "LVDS IQ order: auto (adcbufCfg SampleSwap), i_first (I0 I1 Q0 Q1), q_first (Q0 Q1 I0 I1)",
-                choices=IQ_ORDERS,
-            ),
-            Spec(
-                "frame_id",
-                "radar",
-                "header.frame_id of the published frames",
-                read_only=False,
-                check=_not_blank("frame_id"),
-            ),
-            Spec(
-                "publish_incomplete",
-                False,
-                "publish frames with lost packets (zero-filled) instead of dropping them",
-                read_only=False,
-            ),
-            Spec(
-                "reorder_window", 64, "packets a frame waits for reordered packets before it is closed", range=(1, 4096)
-            ),
-            Spec(
-                "frame_timeout_s",
-                0.5,
-                "seconds without packets after which an open frame is closed",
-                range=(0.01, 10.0),
-            ),
-            Spec(
-                "socket_buffer_bytes",
-                8 * 1024 * 1024,
-                "requested SO_RCVBUF (capped by net.core.rmem_max)",
-                range=(65536, 1 << 30),
-            ),
-            Spec("packet_delay_us", 25.0, "DCA1000 inter-packet delay", range=(0.0, 524.0)),
-            Spec("command_timeout_s", 1.0, "seconds to wait for a DCA1000 reply", range=(0.05, 30.0)),
-            Spec("command_retries", 3, "tries per DCA1000 command", range=(1, 20)),
-            *_diagnostics_specs(),
-        ],
-        retired=BRIDGE_RETIRED,
-    )
-
-
-BRIDGE_PARAMETERS = _bridge_table()

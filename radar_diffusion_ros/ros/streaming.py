@@ -28,7 +28,7 @@ from ..pointcloud2 import read_points as cloud_to_points
 from ..radar.config import Waveform
 from .dds import apply_large_frame_profile
 from .messages import radar_cube_msg, stamp_to_seconds
-from .parameters import NODE_INPUT_TOPIC, NODE_OUTPUT_TOPICS
+from .node_parameters import NODE_INPUT_TOPIC, NODE_OUTPUT_TOPICS
 
 
 def params_file() -> Path:

@@ -15,7 +15,7 @@ run (``<date>_<scene>_runN``)::
 with the calibration in ``<root>/calib/`` (``single_chip/*.txt``, ``transforms/*.txt``).
 
 Modules: :mod:`.messages` (message types, calibration, timestamps), :mod:`.readers`,
-:mod:`.writers`, :mod:`.heatmaps` (ColoRadar's own heatmaps), :mod:`.salvage` (damaged bags), :mod:`.runs` (run discovery, the paper's split),
+:mod:`.writers`, :mod:`.heatmaps` (ColoRadar's own heatmaps), :mod:`.runs` (run discovery, the paper's split),
 :mod:`.pairing` (radar/LiDAR frame pairing). Every public name is importable from this package.
 """
 
@@ -38,7 +38,6 @@ from .messages import (
 from .pairing import PairedFrame, pair_frames
 from .readers import BagRecording, ExportRecording, Recording, open_recording
 from .runs import PAPER_EXCLUDED, PAPER_TRAIN_RUNS, RUN_NAME, RunInfo, find_runs, paper_split, parse_run_name
-from .salvage import salvage
 from .writers import BagWriter, ExportWriter
 
 __all__ = [
@@ -75,7 +74,6 @@ __all__ = [
     "parse_stamp",
     "read_heatmap",
     "read_timestamps",
-    "salvage",
     "stamp_parts",
     "write_calibration",
 ]

@@ -3,7 +3,7 @@
 Export run folders, ROS 1 bags and ROS 2 bags (folder with metadata.yaml, or a bare .mcap /
 .db3). Readers never hold a whole run in memory. Frames of the wrong size are skipped with a
 warning, missing topics or files raise :class:`RecordingError` naming them, and a bag that cannot
-be read normally is read record by record up to the damage (:mod:`.salvage`).
+be read normally is read record by record up to the damage (:mod:`radar_diffusion_ros.data.bags`).
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ from .messages import (
     header_stamp_ns,
     read_timestamps,
 )
-from .salvage import salvage
 
 log = logging.getLogger(__name__)
 
@@ -153,41 +152,16 @@ class BagRecording(Recording):
         if not self.path.exists():
             raise RecordingError(f"{self.path}: no such bag")
 
-    def _raw(self):
-        """(topic, msgtype, raw bytes, deserialize) of every message, in recording order."""
-        from rosbags.highlevel import AnyReader
-        from rosbags.rosbag1 import ReaderError as Ros1ReaderError
-        from rosbags.rosbag2 import ReaderError as Ros2ReaderError
+    def _source(self):
+        """The bag as a :class:`~radar_diffusion_ros.data.bags.BagSource` (its damage reported as warnings here)."""
+        from ..bags import BagError, BagSource
 
-        if self.path.is_file() and self.path.suffix in (".mcap", ".db3"):
-            yield from salvage(self.path, self)  # a bare storage file: read it sequentially
-            return
-        paths = [self.path]
-        store = rosmsgs.ros1_typestore() if self.path.is_file() else rosmsgs.ros2_typestore()
         try:
-            reader = AnyReader(paths, default_typestore=store)
-            reader.open()
-        except (Ros1ReaderError, Ros2ReaderError, Exception) as exc:  # noqa: BLE001 - any failure: try salvaging
-            reason = str(exc) or type(exc).__name__
-            self.warn(f"{self.path}: cannot be read normally ({reason}); reading it record by record up to the damage")
-            yield from salvage(self.path, self)
-            return
-        try:
-            topics = {c.topic for c in reader.connections}
-            self._check_topics(topics)
-            wanted = [c for c in reader.connections if c.topic in (RADAR_CUBE_TOPIC, LIDAR_TOPIC, GROUND_TRUTH_TOPIC)]
-            iterator = reader.messages(connections=wanted)
-            while True:
-                try:
-                    connection, _, raw = next(iterator)
-                except StopIteration:
-                    break
-                except Exception as exc:  # noqa: BLE001 - damage inside an indexed bag
-                    self.warn(f"{self.path}: reading stopped at damaged data ({exc}); keeping the messages before it")
-                    break
-                yield connection.topic, connection.msgtype, raw, reader.deserialize
-        finally:
-            reader.close()
+            return BagSource(
+                self.path, warn=self.warn, typestore=rosmsgs.ros1_typestore() if self.path.is_file() else None
+            )
+        except BagError as exc:
+            raise RecordingError(str(exc)) from None
 
     def _check_topics(self, topics: set[str]) -> None:
         for topic in (RADAR_CUBE_TOPIC, LIDAR_TOPIC):
@@ -201,12 +175,13 @@ class BagRecording(Recording):
     def messages(self):
         counts = {RADAR_CUBE_TOPIC: 0, LIDAR_TOPIC: 0}
         reference: list = []
-        for topic, msgtype, raw, deserialize in self._raw():
-            try:
-                msg = deserialize(raw, msgtype)
-            except Exception as exc:  # noqa: BLE001 - one bad message must not end the run
-                self.warn(f"{self.path}: a {topic} message cannot be decoded ({exc}); skipped")
-                continue
+        with self._source() as source:
+            if not source.salvaged:
+                self._check_topics(set(source.topics))
+            yield from self._decoded(source, counts, reference)
+
+    def _decoded(self, source, counts: dict, reference: list):
+        for topic, _, _, msg in source.messages((RADAR_CUBE_TOPIC, LIDAR_TOPIC, GROUND_TRUTH_TOPIC)):
             if topic == RADAR_CUBE_TOPIC:
                 index = counts[topic]
                 counts[topic] += 1

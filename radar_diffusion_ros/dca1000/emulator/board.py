@@ -139,6 +139,28 @@ class Dca1000Emulator:
         if self.radar_cli is not None:
             self.radar_cli.close()
 
+    def serve(self, duration_s: float | None = None, start_recording: bool = False) -> None:
+        """Start, run until the source is exhausted, ``duration_s`` passed or Ctrl-C, then stop."""
+        self.start()
+        if start_recording:
+            self.start_recording()
+        deadline = time.monotonic() + duration_s if duration_s else None
+        try:
+            while (deadline is None or time.monotonic() < deadline) and not self.finished.is_set():
+                time.sleep(0.1)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stop()
+
+    def summary(self) -> str:
+        """What was sent and received, in one line."""
+        incomplete = sum(not frame.complete for frame in self.sent)
+        return (
+            f"sent {len(self.sent)} frames ({incomplete} with undelivered bytes) in {self.packets_sent} packets, "
+            f"{len(self.commands)} DCA1000 commands, {len(self.radar_lines)} radar CLI lines"
+        )
+
     def __enter__(self) -> Dca1000Emulator:
         return self.start()
 

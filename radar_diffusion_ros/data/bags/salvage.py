@@ -10,14 +10,18 @@ import sqlite3
 import struct
 from io import BytesIO
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from .. import rosmsgs
 from ..rosmsgs import GROUND_TRUTH_TOPIC, LIDAR_TOPIC, RADAR_CUBE_TOPIC, TF_TOPIC
-from .messages import RecordingError
+from .errors import BagError
 
-if TYPE_CHECKING:
-    from .readers import Recording
+
+class Recording(Protocol):
+    """Where salvage reports the damage it reads up to (a BagSource)."""
+
+    def warn(self, message: str) -> None: ...
+
 
 log = logging.getLogger(__name__)
 
@@ -27,7 +31,7 @@ def salvage(path: Path, recording: Recording):
     if path.is_dir():
         files = sorted(path.glob("*.mcap")) + sorted(path.glob("*.db3"))
         if not files:
-            raise RecordingError(f"{path}: ROS 2 bag folder without .mcap or .db3 files")
+            raise BagError(f"{path}: ROS 2 bag folder without .mcap or .db3 files")
     else:
         files = [path]
     for file in files:
@@ -40,7 +44,7 @@ def salvage(path: Path, recording: Recording):
         elif magic.startswith(b"SQLite format"):
             yield from _salvage_sqlite(file, recording)
         else:
-            raise RecordingError(f"{file}: not a ROS 1 bag, MCAP or sqlite3 file")
+            raise BagError(f"{file}: not a ROS 1 bag, MCAP or sqlite3 file")
 
 
 def _typestore_for(defs: dict, base, parse_idl: bool = False):
@@ -256,7 +260,7 @@ def _salvage_sqlite(path: Path, recording: Recording):
             db = sqlite3.connect(f"file:{source}?mode=ro", uri=True)
             topics = {row[0]: (row[1], row[2]) for row in db.execute("SELECT id, name, type FROM topics")}
         except sqlite3.DatabaseError as exc:
-            raise RecordingError(f"{path}: unreadable sqlite3 bag ({exc})") from None
+            raise BagError(f"{path}: unreadable sqlite3 bag ({exc})") from None
         try:
             cursor = db.execute("SELECT topic_id, data FROM messages ORDER BY id")
             while True:

@@ -86,15 +86,6 @@ class _Log:
             stream.write(line + "\n")
 
 
-def _cli(args: list[str], log: _Log) -> None:
-    from ..cli import main
-
-    log("radar-diffusion " + " ".join(args))
-    status = main(args)
-    if status != 0:
-        raise GPURecipeError(f"radar-diffusion {args[0]} failed (exit {status})")
-
-
 def steps_for(budget_s: float, step_s: float, max_steps: int = 0) -> int:
     """Optimiser steps that fit ``budget_s`` at ``step_s`` each (10 % kept for logging and checkpoints)."""
     steps = max(1, int(math.floor(0.9 * budget_s / max(step_s, 1e-9))))
@@ -121,10 +112,10 @@ def provider_check(repeats: int = 20, threads: int = 0, presets=("small", "paper
     """CUDA execution provider vs the CPU provider: one-step latency and max |BEV difference|, per preset."""
     import onnxruntime as ort
 
-    from ..grid import PolarGrid
-    from .benchmark import _random_model, _stats
-    from .export import build_metadata, export_model
-    from .runner import ConsistencyRunner
+    from .grid import PolarGrid
+    from .model.benchmark import _random_model, _stats
+    from .model.export import build_metadata, export_model
+    from .model.runner import ConsistencyRunner
 
     available = ort.get_available_providers()
     if "CUDAExecutionProvider" not in available:
@@ -164,9 +155,9 @@ def provider_check(repeats: int = 20, threads: int = 0, presets=("small", "paper
 
 
 def run_gpu_recipe(settings: GPURecipeSettings) -> dict:
-    from .benchmark_train import time_training_steps
-    from .precision import resolve_precision
-    from .recipe import Recipe, run_recipe
+    from .model.benchmark_train import time_training_steps
+    from .model.precision import resolve_precision
+    from .model.recipe import Recipe, run_recipe
 
     start = time.perf_counter()
     root = Path(settings.out)
@@ -194,23 +185,20 @@ def run_gpu_recipe(settings: GPURecipeSettings) -> dict:
     t0 = time.perf_counter()
     if not (dataset / "dataset.json").exists():
         shutil.rmtree(dataset, ignore_errors=True)
-        _cli(
-            [
-                "simulate",
-                "--out",
-                str(dataset),
-                "--sequences",
-                str(settings.sequences),
-                "--frames",
-                str(settings.frames),
-            ]
-            + ["--scenes", settings.scenes, "--seed", str(settings.seed), "--workers", str(workers)]
-            + ["--store-adc", "all", "--adc-stride", "5", "--no-preview", "--quiet"],
-            log,
-        )
+        from .data.frames import PrepareError, PrepareOptions
+        from .sim.sources import SimulationPlan, simulate_dataset
+
+        log(f"simulate: {settings.sequences} sequences x {settings.frames} frames of {settings.scenes} -> {dataset}")
+        kinds = tuple(k.strip() for k in settings.scenes.split(",") if k.strip())
+        try:
+            plan = SimulationPlan(kinds, settings.sequences, settings.frames, seed=settings.seed)
+            options = PrepareOptions(workers=workers, store_adc="all", adc_stride=5, progress=False, preview=False)
+            simulate_dataset(dataset, plan, options, log=log)
+        except PrepareError as exc:
+            raise GPURecipeError(f"simulate: {exc}") from None
     phases["simulate_s"] = time.perf_counter() - t0
 
-    from .checkpoint import dataset_identity
+    from .model.checkpoint import dataset_identity
 
     identity = dataset_identity(dataset)
     shape = (identity["grid"]["num_range_bins"], identity["grid"]["num_azimuth_bins"])
@@ -260,21 +248,45 @@ def run_gpu_recipe(settings: GPURecipeSettings) -> dict:
     evaluation = work / "evaluation"
     t0 = time.perf_counter()
     run = Path(recipe.out)
-    _cli(
-        ["evaluate", "--dataset", str(dataset), "--model", str(run / "default_cd.onnx")]
-        + ["--teacher", str(run / "default_edm.onnx"), "--teacher-steps", str(settings.teacher_eval_steps)]
-        + ["--stride", str(settings.eval_stride), "--threads", str(cores), "--out", str(evaluation), "--quiet"],
-        log,
-    )
+    from .eval.card_install import ModelCardError, ModelCardSettings, install_model
+    from .eval.evaluation_run import EvaluationError, EvaluationSettings, run_evaluation
+
+    log(f"evaluate: {run / 'default_cd.onnx'} and its teacher (Heun {settings.teacher_eval_steps}) on {dataset}")
+    try:
+        run_evaluation(
+            EvaluationSettings(
+                out=evaluation,
+                dataset=dataset,
+                model=run / "default_cd.onnx",
+                teacher=run / "default_edm.onnx",
+                teacher_steps=settings.teacher_eval_steps,
+                stride=settings.eval_stride,
+                threads=cores,
+                quiet=True,
+            ),
+            log=log,
+        )
+    except EvaluationError as exc:
+        raise GPURecipeError(f"evaluate: {exc}") from None
     phases["evaluate_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     hardware = f"{name} ({device.type}), {cores} CPU cores, {precision} autocast"
-    _cli(
-        ["model-card", "--run", str(run), "--dataset", str(dataset), "--evaluation", str(evaluation)]
-        + ["--out", str(outputs), "--teacher-steps", str(settings.teacher_eval_steps), "--hardware", hardware]
-        + ["--command-line", f"radar-diffusion gpu-recipe --out {settings.out} --budget-s {settings.budget_s:g}"],
-        log,
-    )
+    try:
+        install_model(
+            ModelCardSettings(
+                run=run,
+                dataset=dataset,
+                evaluation=evaluation,
+                out=outputs,
+                teacher_steps=settings.teacher_eval_steps,
+                hardware=hardware,
+                command_line=f"radar-diffusion gpu-recipe --out {settings.out} --budget-s {settings.budget_s:g}",
+                readme=None,
+            ),
+            log=log,
+        )
+    except ModelCardError as exc:
+        raise GPURecipeError(f"model-card: {exc}") from None
     phases["model_card_s"] = time.perf_counter() - t0
     shutil.copy2(run / "teacher" / "loss.png", outputs / "teacher_loss.png")
     if (run / "student" / "preview.png").exists():

@@ -20,7 +20,7 @@ NONE, SEGMENT, FLOOR, CEILING, SLAB_TOP, SLAB_BOTTOM = 0, 1, 2, 3, 4, 5
 
 @dataclass
 class SceneGeometry:
-    """Arrays of a compiled scene (see :class:`radar_diffusion_ros.data.scenes.Scene`)."""
+    """Arrays of a compiled scene (see :class:`radar_diffusion_ros.sim.scenes.Scene`)."""
 
     segments: np.ndarray  # (S, 4) x0 y0 x1 y1
     segment_z: np.ndarray  # (S, 2) z_min z_max

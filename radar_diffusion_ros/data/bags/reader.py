@@ -2,9 +2,9 @@
 
 :class:`BagSource` reads a bag with rosbags' AnyReader. A bag AnyReader cannot open (a ROS 1 bag
 cut short has no index; an MCAP without its summary) is read record by record by
-:func:`radar_diffusion_ros.data.coloradar.salvage`, as ``prepare`` does: one warning, the
-readable part used (ColoRadar's topics only, timed by their header stamps). Damage met while
-reading an intact index ends the stream with one warning, keeping what came before.
+:func:`.salvage.salvage`: one warning, the readable part used (ColoRadar's topics only, timed by
+their header stamps); so is a bare ``.mcap`` / ``.db3`` storage file, without a warning. Damage met
+while reading an intact index ends the stream with one warning, keeping what came before.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from .rosmsgs import (
+from ..rosmsgs import (
     GROUND_TRUTH_TOPIC,
     LIDAR_TOPIC,
     ODOMETRY_MSG,
@@ -25,18 +25,15 @@ from .rosmsgs import (
     TF_TOPIC,
     ros2_typestore,
 )
+from .errors import BagError
 
-# What a salvaged bag can give (the topics coloradar.salvage reads).
+# What a salvaged bag can give (the topics salvage reads).
 SALVAGED_TOPICS = {
     RADAR_CUBE_TOPIC: RADAR_CUBE_MSG,
     LIDAR_TOPIC: POINT_CLOUD2_MSG,
     GROUND_TRUTH_TOPIC: ODOMETRY_MSG,
     TF_TOPIC: TF_MESSAGE_MSG,
 }
-
-
-class BagError(ValueError):
-    """A bag that cannot be read at all; the message names it."""
 
 
 def _warn_stderr(message: str) -> None:
@@ -57,7 +54,8 @@ def _header_stamp_ns(message) -> int | None:
 class BagSource:
     """``topics`` (topic -> msgtype), ``count(topic)``, ``start_ns``/``end_ns`` and ``messages()``."""
 
-    def __init__(self, path: str | Path, warn: Callable[[str], None] = _warn_stderr):
+    def __init__(self, path: str | Path, warn: Callable[[str], None] = _warn_stderr, typestore=None):
+        """``typestore``: rosbags' default typestore for types the bag does not define (ROS 2's by default)."""
         from rosbags.highlevel import AnyReader
 
         self.path = Path(path)
@@ -67,16 +65,17 @@ class BagSource:
         if not self.path.exists():
             raise BagError(f"{self.path}: no such bag")
         self.reader = None
-        try:
-            reader = AnyReader([self.path], default_typestore=ros2_typestore())
-            reader.open()
-            self.reader = reader
-        except Exception as exc:  # noqa: BLE001 - rosbags raises several reader error types
-            self._check_salvageable(exc)
-            self.warn(
-                f"{self.path}: cannot be read normally ({type(exc).__name__}: {exc}); reading it record by record "
-                f"up to the damage ({', '.join(SALVAGED_TOPICS)} only)"
-            )
+        if not (self.path.is_file() and self.path.suffix in (".mcap", ".db3")):  # a bare storage file: salvage reads it
+            try:
+                reader = AnyReader([self.path], default_typestore=typestore or ros2_typestore())
+                reader.open()
+                self.reader = reader
+            except Exception as exc:  # noqa: BLE001 - rosbags raises several reader error types
+                self._check_salvageable(exc)
+                self.warn(
+                    f"{self.path}: cannot be read normally ({type(exc).__name__}: {exc}); reading it record by "
+                    f"record up to the damage ({', '.join(SALVAGED_TOPICS)} only)"
+                )
         if self.reader is not None:
             self.topics = {c.topic: c.msgtype for c in self.reader.connections}
             self.start_ns, self.end_ns = self.reader.start_time, self.reader.end_time
@@ -98,7 +97,7 @@ class BagSource:
         raise BagError(f"{self.path}: cannot open bag ({type(exc).__name__}: {exc})") from None
 
     def warn(self, message: str) -> None:
-        """Also the ``recording`` interface that coloradar.salvage reports damage through."""
+        """Also the interface that salvage reports damage through."""
         self.warnings.append(message)
         self._warn(message)
 
@@ -145,11 +144,11 @@ class BagSource:
             yield connection.topic, connection.msgtype, timestamp, message
 
     def _salvaged(self, topics, start_s, duration_s):
-        from .coloradar import RecordingError, salvage
+        from .salvage import salvage
 
         try:
             yield from self._salvaged_window(salvage(self.path, self), topics, start_s, duration_s)
-        except RecordingError as exc:
+        except BagError as exc:
             self.warn(f"{exc}; nothing more can be read")
 
     def _salvaged_window(self, records, topics, start_s, duration_s):

@@ -1,0 +1,321 @@
+"""Simulated sequences as dataset sources: a plan of sequences, simulated into a prepared dataset
+(:func:`simulate_dataset`, the fast path, no bags) or into ColoRadar recordings
+(:func:`simulate_recordings`: bags or export folders with the manifest ``prepare`` reads).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..data.dataset import LEGACY_ARRAY_ORIENTATION, DatasetMeta, DatasetWriter, SequenceInfo
+from ..data.executor import FrameChunk, PrepareResult, emit_chunk, execute, finish
+from ..data.frames import FrameProcessor, PrepareError, PrepareOptions
+from ..data.manifest import recorded_radar_frames, write_manifest
+from ..geometry import SensorRig
+from ..radar.adc import samples_to_cube
+from ..radar.orientation import DEFAULT_ARRAY_ORIENTATION, ArrayOrientation
+from .scenes import SCENE_KINDS
+
+
+def sequence_simulator(task: dict):
+    """The SequenceSimulator of one planned sequence (``SimulationPlan.sequences()`` entry or the
+    ``provenance["simulation"]`` record of a simulated dataset)."""
+    from .lidar import LidarSimParams
+    from .radar import RadarSimParams
+    from .scenes import make_scene
+    from .sequence import SequenceParams, SequenceSimulator
+
+    radar_params = {"array_orientation": task.get("array_orientation", LEGACY_ARRAY_ORIENTATION)}
+    radar_params.update(task.get("radar_params", {}))
+    return SequenceSimulator(
+        make_scene(task["kind"], task["scene_seed"]),
+        task["seed"],
+        radar_params=RadarSimParams(**radar_params),
+        lidar_params=LidarSimParams(**task.get("lidar_params", {})),
+        params=SequenceParams(**task.get("sequence_params", {})),
+    )
+
+
+def simulate_frame(sim, processor: FrameProcessor, options: PrepareOptions, index: int, scan_cache: dict | None = None):
+    """Dataset row ``index`` of a simulated sequence: ``(frame, rah, bev, lidar)``, or None if unpaired.
+
+    The fast path of ``simulate_dataset`` uses exactly this, so a row can be regenerated alone.
+    """
+    scan_cache = {} if scan_cache is None else scan_cache
+    t_radar = float(sim.radar_times_s[index])
+    j = int(np.argmin(np.abs(sim.lidar_times_s - t_radar)))
+    if abs(sim.lidar_times_s[j] - t_radar) > options.max_pair_offset_s:
+        return None
+    if j not in scan_cache:
+        scan_cache.clear()
+        scan_cache[j] = sim.lidar_scan(j).points
+    frame = sim.radar_frame(index)
+    transform = None
+    if options.motion_compensation:
+        transform = sim.radar_pose(t_radar).inverse() @ sim.lidar_pose(float(sim.lidar_times_s[j]))
+    rah, bev, lidar = processor.process(frame.samples, sim.radar.config.waveform, scan_cache[j], transform)
+    return frame, rah, bev, lidar
+
+
+def run_simulation(task: dict, options: PrepareOptions, out) -> dict:
+    sim = sequence_simulator(task)
+    processor = FrameProcessor(sim.radar.config, sim.rig, options)
+    waveform = sim.radar.config.waveform
+    chunk = FrameChunk()
+    scan_cache: dict[int, np.ndarray] = {}
+    count = 0
+    unpaired = 0
+    for i in range(len(sim.radar_times_s)):
+        row = simulate_frame(sim, processor, options, i, scan_cache)
+        if row is None:
+            unpaired += 1
+            continue
+        frame, rah, bev, lidar = row
+        adc = frame.samples if options.keeps_adc(task["split"], i) else None
+        chunk.add(i, frame.stamp_ns * 1e-9, rah, bev, lidar, adc)
+        count += 1
+        out(("progress", 1))
+        if len(chunk) >= options.chunk_frames:
+            emit_chunk(out, task["id"], chunk)
+            chunk = FrameChunk()
+    emit_chunk(out, task["id"], chunk)
+    return {
+        "frames": count,
+        "warnings": [],
+        "pairing": {"paired": count, "unpaired": unpaired},
+        "waveform": asdict(waveform),
+    }
+
+
+def run_record_simulation(task: dict, options: PrepareOptions, out) -> dict:
+    """Simulate one sequence into a ColoRadar recording (bag or export folder), all sensors in time order."""
+    from ..data.coloradar import BagWriter, ExportWriter, HeatmapWriter
+    from ..radar.coloradar_heatmap import HeatmapConfig, cube_to_heatmap
+    from .lidar import LidarSimParams
+    from .radar import RadarSimParams
+    from .scenes import make_scene
+    from .sequence import SequenceParams, SequenceSimulator
+
+    sim = SequenceSimulator(
+        make_scene(task["kind"], task["scene_seed"]),
+        task["seed"],
+        radar_params=RadarSimParams(**task["radar_params"]),
+        lidar_params=LidarSimParams(**task["lidar_params"]),
+        params=SequenceParams(**task["sequence_params"]),
+    )
+    fmt, path = task["format"], Path(task["path"])
+    heatmaps = None
+    if fmt == "export":
+        writer = ExportWriter(path)
+        if task.get("heatmaps"):
+            heatmaps = HeatmapWriter(path, HeatmapConfig.packaged())
+    else:
+        writer = BagWriter(path, 1 if fmt == "rosbag1" else 2, task.get("storage", "mcap"), rig=sim.rig)
+    waveform = sim.radar.config.waveform
+    stamps, positions, quaternions = sim.ground_truth()
+    try:
+        for stamp, kind, i in sim.recording_events():
+            if kind == 0:
+                samples = sim.radar_frame(i).samples
+                writer.write_radar(stamp, samples, waveform)
+                if heatmaps is not None:
+                    # As ARPG's processing computes them from the cube, whatever the rig's mounting.
+                    cube = samples_to_cube(samples, waveform)
+                    heatmaps.write(stamp, cube_to_heatmap(cube, sim.radar.config, heatmaps.config, azimuth_sign=1))
+                out(("progress", 1))
+            elif kind == 1:
+                writer.write_lidar(stamp, sim.lidar_scan(i).points)
+            else:
+                writer.write_pose(stamp, positions[i], quaternions[i])
+    finally:
+        writer.close()
+        if heatmaps is not None:
+            heatmaps.close()
+    return {"frames": len(sim.radar_times_s), "warnings": [], "pairing": {}, "waveform": asdict(waveform)}
+
+
+@dataclass(frozen=True)
+class SimulationPlan:
+    kinds: tuple[str, ...] = SCENE_KINDS
+    sequences_per_kind: int = 2
+    frames_per_sequence: int = 200
+    seed: int = 0
+    test_fraction: float = 0.2
+    radar_params: dict = field(default_factory=dict)
+    lidar_params: dict = field(default_factory=dict)
+    sequence_params: dict = field(default_factory=dict)
+    array_orientation: str = DEFAULT_ARRAY_ORIENTATION  # mounting of the simulated rig's array
+    # Splits to simulate: the sequences (seeds, scenes) of a split do not depend on the others, so
+    # the test split alone is the same data as in the full dataset.
+    splits: tuple[str, ...] = ("train", "test")
+
+    def __post_init__(self) -> None:
+        try:
+            ArrayOrientation.parse(self.array_orientation)
+        except ValueError as exc:
+            raise PrepareError(str(exc)) from None
+        object.__setattr__(self, "splits", tuple(self.splits))
+        if not self.splits or any(s not in ("train", "test") for s in self.splits):
+            raise PrepareError(f"splits must be a non-empty subset of train, test; got {self.splits}")
+        unknown = [k for k in self.kinds if k not in SCENE_KINDS]
+        if unknown:
+            raise PrepareError(f"unknown scene kinds {unknown}; choose from {', '.join(SCENE_KINDS)}")
+        if self.sequences_per_kind < 1 or self.frames_per_sequence < 1:
+            raise PrepareError("sequences per scene and frames per sequence must be at least 1")
+        if not 0.0 <= self.test_fraction < 1.0:
+            raise PrepareError(f"test_fraction must be in [0, 1), got {self.test_fraction}")
+
+    def sequences(self) -> list[dict]:
+        """One entry per sequence: name, kind, seeds, split (the last runs of each kind test)."""
+        from .lidar import LidarSimParams
+        from .radar import RadarSimParams
+        from .sequence import SequenceParams
+
+        radar = RadarSimParams(**{"array_orientation": self.array_orientation, **self.radar_params}).to_dict()
+        lidar = LidarSimParams(**self.lidar_params).to_dict()
+        sequence = SequenceParams(**{"num_frames": self.frames_per_sequence, **self.sequence_params}).to_dict()
+        out = []
+        n = self.sequences_per_kind
+        num_test = 0 if n < 2 else max(1, int(round(self.test_fraction * n))) if self.test_fraction > 0 else 0
+        for kind in self.kinds:
+            for i in range(n):
+                seeds = np.random.default_rng([self.seed, SCENE_KINDS.index(kind), i]).integers(0, 2**31 - 1, 2)
+                split = "test" if i >= n - num_test else "train"
+                if split not in self.splits:
+                    continue
+                out.append(
+                    {
+                        "name": f"sim_{kind}_run{i}",
+                        "kind": kind,
+                        "scene_seed": int(seeds[0]),
+                        "seed": int(seeds[1]),
+                        "split": split,
+                        "radar_params": radar,
+                        "lidar_params": lidar,
+                        "sequence_params": sequence,
+                    }
+                )
+        return out
+
+    def to_dict(self) -> dict:
+        values = asdict(self)
+        values["kinds"], values["splits"] = list(self.kinds), list(self.splits)
+        return values
+
+    @classmethod
+    def from_record(cls, values: dict) -> SimulationPlan:
+        """The plan a dataset.json or simulation.json records (older records: TI's upright mounting)."""
+        return cls(**{"array_orientation": LEGACY_ARRAY_ORIENTATION, **values})
+
+
+def simulate_dataset(
+    out: str | Path, plan: SimulationPlan, options: PrepareOptions | None = None, log=print
+) -> PrepareResult:
+    """Simulate the plan's sequences straight into a prepared dataset (no bags written)."""
+    from .sequence import SequenceSimulator
+
+    options = options or PrepareOptions()
+    out = Path(out)
+    specs = plan.sequences()
+    rig = SensorRig.coloradar()
+    meta = DatasetMeta(
+        grid=options.grid,
+        rah_params=options.rah_params.to_dict(),
+        bev_params=options.bev_record(rig),
+        array_orientation=plan.array_orientation,
+        sequences=[
+            SequenceInfo(id=s["name"], scene=s["kind"], split=s["split"], source=f"simulator seed {s['seed']}")
+            for s in specs
+        ],
+        provenance={
+            "source": "simulator",
+            "plan": plan.to_dict(),
+            "simulation": {s["name"]: {k: s[k] for k in ("kind", "scene_seed", "seed")} for s in specs},
+            "split_rule": f"per scene kind, the last {plan.test_fraction:.0%} of the sequences test",
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "command": " ".join(sys.argv),
+            "simulator": SequenceSimulator.__module__,
+        },
+    )
+    tasks = [{"id": i, "sequence": i, **s} for i, s in enumerate(specs)]
+    started = time.perf_counter()
+    writer = DatasetWriter(out, meta)
+    infos = execute(tasks, run_simulation, options, writer, plan.frames_per_sequence * len(specs), log)
+    return finish(out, writer, meta, infos, tasks, started, options, log)
+
+
+def simulate_recordings(
+    out: str | Path,
+    plan: SimulationPlan,
+    fmt: str,
+    options: PrepareOptions | None = None,
+    storage: str = "mcap",
+    log=print,
+    heatmaps: bool = False,
+) -> dict:
+    """Simulate the plan's sequences as ColoRadar recordings under ``out``: ``<name>.bag`` (rosbag1),
+    ``<name>/`` ROS 2 bags (rosbag2) or export run folders (export), with ``calib/`` and the
+    manifest ``simulation.json`` (sequences, seeds, split) that ``prepare`` uses. ``heatmaps``
+    (export only) adds ColoRadar's own heatmaps of every radar frame (``single_chip/heatmaps/``).
+    """
+    from ..data.coloradar import write_calibration
+
+    if fmt not in ("rosbag1", "rosbag2", "export"):
+        raise PrepareError(f"recording format must be rosbag1, rosbag2 or export, got {fmt!r}")
+    if heatmaps and fmt != "export":
+        raise PrepareError(f"heatmaps are written into export run folders only, not {fmt}")
+    options = options or PrepareOptions()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_calibration(out)
+    specs = plan.sequences()
+    tasks = []
+    for i, spec in enumerate(specs):
+        path = out / (spec["name"] + (".bag" if fmt == "rosbag1" else ""))
+        tasks.append({"id": i, "format": fmt, "storage": storage, "path": str(path), "heatmaps": heatmaps, **spec})
+    manifest = {
+        "format": fmt,
+        "storage": storage if fmt == "rosbag2" else None,
+        "plan": plan.to_dict(),
+        # What the recordings hold, not what was planned: false and null frames until the run ends
+        # (an interrupted run records the radar frames each recording got).
+        "complete": False,
+        "frames": None,
+        "sequences": [
+            {**{k: s[k] for k in ("name", "kind", "scene_seed", "seed", "split")}, "frames": None, "status": "pending"}
+            for s in specs
+        ],
+    }
+    write_manifest(out, manifest)
+    started = time.perf_counter()
+    try:
+        infos = execute(tasks, run_record_simulation, options, None, plan.frames_per_sequence * len(specs), log)
+    except BaseException:
+        for entry, task in zip(manifest["sequences"], tasks):
+            entry["frames"] = recorded_radar_frames(Path(task["path"]), fmt)
+            entry["status"] = "done" if entry["frames"] == plan.frames_per_sequence else "interrupted"
+        manifest["frames"] = sum(entry["frames"] for entry in manifest["sequences"])
+        write_manifest(out, manifest)
+        raise
+    for entry, task in zip(manifest["sequences"], tasks):
+        info = infos.get(task["id"], {"frames": 0, "error": "not run"})
+        entry["frames"] = (
+            int(info.get("frames", 0)) if not info.get("error") else recorded_radar_frames(Path(task["path"]), fmt)
+        )
+        entry["status"] = "failed" if info.get("error") else "done"
+    manifest["frames"] = sum(entry["frames"] for entry in manifest["sequences"])
+    failed = [f"{t['name']}: {infos[t['id']]['error']}" for t in tasks if infos.get(t["id"], {}).get("error")]
+    manifest["complete"] = not failed
+    write_manifest(out, manifest)
+    if failed:
+        raise PrepareError("; ".join(failed))
+    return {
+        "sequences": len(tasks),
+        "frames": sum(i.get("frames", 0) for i in infos.values()),
+        "seconds": time.perf_counter() - started,
+    }
