@@ -152,6 +152,7 @@ class BagSource:
             self.warn(f"{exc}; nothing more can be read")
 
     def _salvaged_window(self, records, topics, start_s, duration_s):
+        whole = start_s <= 0 and math.isinf(duration_s)  # no window: keep even stamps before the first one
         window = None
         for topic, msgtype, raw, deserialize in records:
             if topic not in topics:
@@ -168,7 +169,7 @@ class BagSource:
                 self.start_ns = stamp
             if window is None:
                 window = self._window(self.start_ns, start_s, duration_s)
-            if stamp < window[0] or (window[1] is not None and stamp > window[1]):
+            if not whole and (stamp < window[0] or (window[1] is not None and stamp > window[1])):
                 continue
             self.end_ns = stamp if self.end_ns is None else max(self.end_ns, stamp)
             yield topic, msgtype, stamp, message
