@@ -65,9 +65,6 @@ def test_recipe_runs_end_to_end_on_a_cpu_at_a_tiny_size(tmp_path, capsys):
     assert cd.raw["training"]["precision"] == "bf16"
     card = (outputs / "MODEL_CARD.md").read_text()
     assert "EDM (Heun 40)" in card and "no GPU" in card and "bf16 autocast" in card
-    assert (
-        "teacher 40" in (outputs / "gpu_recipe.log").read_text()
-        or "--teacher-steps 40" in (outputs / "gpu_recipe.log").read_text()
-    )
+    assert "its teacher (Heun 40)" in (outputs / "gpu_recipe.log").read_text()
     evaluation = json.loads((outputs / "evaluation.json").read_text())
     assert evaluation["spot_check"]["teacher_steps"] == 40

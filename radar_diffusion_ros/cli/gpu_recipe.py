@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
+from .options import settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -61,24 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from ..model.train_config import TrainingError
 
     try:
-        settings = GPURecipeSettings(
-            out=args.out,
-            budget_s=args.budget_s,
-            reserve_s=args.reserve_s,
-            max_steps=args.max_steps,
-            sequences=args.sequences,
-            frames=args.frames,
-            scenes=args.scenes,
-            seed=args.seed,
-            workers=args.workers,
-            batch_size=args.batch_size,
-            precision=args.precision,
-            device=args.device,
-            eval_stride=args.eval_stride,
-            threshold_frames=args.threshold_frames,
-            provider_repeats=args.provider_repeats,
-            progress=args.progress,
-        )
+        settings = settings_from_args(GPURecipeSettings, args)
         record = run_gpu_recipe(settings)
     except (GPURecipeError, TrainingError) as exc:
         raise CliError(str(exc)) from None
