@@ -22,13 +22,11 @@ import numpy as np
 
 from ..geometry import RigidTransform
 from ..radar.adc import cube_to_samples
-from ..radar.config import SPEED_OF_LIGHT_MPS, RadarConfig
+from ..radar.config import RadarConfig
 from ..radar.orientation import DEFAULT_ARRAY_ORIENTATION, ArrayOrientation
 from .raycast import FLOOR, SEGMENT, cast, visible
 from .scenes import MATERIALS, Scene, material_array
 from .signal import Scatterers, coupling_time_signal, synthesize_cube
-
-C = SPEED_OF_LIGHT_MPS
 
 
 class SimulationError(ValueError):

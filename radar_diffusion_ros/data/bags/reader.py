@@ -65,7 +65,9 @@ class BagSource:
         if not self.path.exists():
             raise BagError(f"{self.path}: no such bag")
         self.reader = None
-        if not (self.path.is_file() and self.path.suffix in (".mcap", ".db3")):  # a bare storage file: salvage reads it
+        if self.path.is_file() and self.path.suffix in (".mcap", ".db3"):  # a bare storage file: salvage reads it
+            self._check_salvageable(None)
+        else:
             try:
                 reader = AnyReader([self.path], default_typestore=typestore or ros2_typestore())
                 reader.open()
@@ -87,14 +89,15 @@ class BagSource:
     def salvaged(self) -> bool:
         return self.reader is None
 
-    def _check_salvageable(self, exc: Exception) -> None:
+    def _check_salvageable(self, exc: Exception | None) -> None:
         storage = [self.path] if self.path.is_file() else list(self.path.glob("*.mcap")) + list(self.path.glob("*.db3"))
         magics = (b"#ROSBAG V2.0", b"\x89MCAP0\r\n", b"SQLite format")
         for file in storage:
             with open(file, "rb") as handle:
                 if handle.read(13).startswith(magics):
                     return
-        raise BagError(f"{self.path}: cannot open bag ({type(exc).__name__}: {exc})") from None
+        reason = "not a ROS 1 bag, MCAP or sqlite3 file" if exc is None else f"{type(exc).__name__}: {exc}"
+        raise BagError(f"{self.path}: cannot open bag ({reason})") from None
 
     def warn(self, message: str) -> None:
         """Also the interface that salvage reports damage through."""
