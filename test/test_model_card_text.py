@@ -60,3 +60,14 @@ def test_the_readme_block_is_replaced_and_nothing_else():
     assert "| table |" in new and "NOT met (outdoor)" in new and new.count(README_BEGIN) == 1
     with pytest.raises(ValueError, match="no model-card block"):
         replace_readme_block("no markers here", block)
+
+
+def test_the_threshold_line_says_how_the_run_tuned_it():
+    from radar_diffusion_ros.eval.card_install import _threshold_source
+    from radar_diffusion_ros.model.threshold import RULE
+
+    recipe = {"threshold_tuning": {"consistency": {"threshold": 0.5, "frames": 200, "rule": RULE}}}
+    assert _threshold_source(recipe) == f"tuned on 200 training frames: {RULE}"
+    older = {"threshold_tuning": {"consistency": {"threshold": 0.7, "frames": 200}}}
+    assert _threshold_source(older) == "tuned on 200 training frames: best mean F-score"
+    assert _threshold_source({"threshold_tuning": {}}) == "not tuned"

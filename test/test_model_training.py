@@ -471,6 +471,11 @@ def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
     cd, edm = read_metadata(out / "default_cd.onnx"), read_metadata(out / "default_edm.onnx")
     assert cd.kind == "consistency" and edm.kind == "edm" and cd.preset == edm.preset == "small"
     assert cd.threshold == summary["threshold_tuning"]["consistency"]["threshold"]
+    # The whole candidate table is kept, and the pick follows the rule: F within tolerance, then Chamfer.
+    tuning = summary["threshold_tuning"]["consistency"]
+    assert "Chamfer" in tuning["rule"] and any(
+        row["threshold"] == cd.threshold and row["qualifies"] for row in tuning["table"]
+    )
     # The mean of 4 samples gets its own threshold, tuned on training frames too.
     assert cd.threshold_for(4) == summary["threshold_tuning"]["consistency_mean_of_4"]["threshold"]
     # The exported metadata names the dataset and checkpoint, not folders of the training machine.

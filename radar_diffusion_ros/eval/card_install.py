@@ -241,6 +241,15 @@ def _facts_lines(settings: ModelCardSettings, inputs: _Inputs, multi_names: list
     ]
 
 
+def _threshold_source(recipe: dict) -> str:
+    """How the run's one-step threshold was tuned, from its recipe.json (older runs: by F-score alone)."""
+    tuning = (recipe.get("threshold_tuning") or {}).get("consistency")
+    if not tuning:
+        return "not tuned"
+    rule = tuning.get("rule", "best mean F-score")
+    return f"tuned on {tuning.get('frames')} training frames: {rule}"
+
+
 def _spot_check_lines(spot: dict) -> list[str]:
     lines = [
         "## Spot check (reproducible without the dataset)",

@@ -298,7 +298,10 @@ def _k_sample_method(settings: EvaluationSettings, model: ConsistencyRunner, dat
                 f"tuning the threshold for the mean of {k} samples on the training split: {exc}"
             ) from None
         threshold = tuning["threshold"]
-        source = f"tuned here on {tuning['frames']} training frames (best mean F-score {tuning['f_score']:.3f})"
+        source = (
+            f"tuned here on {tuning['frames']} training frames ({tuning['rule']}: "
+            f"F-score {tuning['f_score']:.3f}, CD {tuning['chamfer_m']:.3f} m)"
+        )
         log(f"mean of {k} samples: threshold {threshold:.3f}, {source}")
     name = f"CD (1 step, mean of {k})"
     extra["thresholds"][name] = {"threshold": threshold, "source": source}

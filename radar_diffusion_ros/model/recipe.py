@@ -222,9 +222,7 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print, per_step: dict 
                 "parity": cd_meta["parity_max_abs_error"],
             },
         },
-        "threshold_tuning": {
-            k: {kk: v[kk] for kk in ("threshold", "f_score", "chamfer_m", "frames")} for k, v in tuning.items()
-        },
+        "threshold_tuning": tuning,
         "sources": sources,
         "wall_s_this_run": round(time.time() - started, 1),
     }

@@ -1,9 +1,12 @@
-"""Choose the BEV point threshold of an exported model by the paper's F-score on training frames.
+"""Choose the BEV point threshold of an exported model on training frames, for F-score and Chamfer.
 
 Tuning uses the training split (never the test split the model is evaluated on). Ground truth is
 the frame's stored LiDAR points, or the BEV target's pixel centres when a dataset stores none.
-The mean of K samples (``num_samples = K``) is smoother than one sample, so it gets its own
-threshold, tuned the same way.
+The paper's F-score changes little over a wide band of thresholds while Chamfer does not (a high
+threshold drops the faint returns of thin, isolated objects), so the rule weighs both the way the
+targets are stated, as ratios: the highest mean F-score / mean Chamfer among the thresholds whose
+mean F-score is within ``F_TOLERANCE`` of the best. The mean of K samples (``num_samples = K``) is smoother than one
+sample, so it gets its own threshold, tuned the same way.
 """
 
 from __future__ import annotations
@@ -14,7 +17,51 @@ from ..data.dataset import DatasetSplit
 from ..metrics import frame_metrics
 from .runner import load_runner
 
-CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.71, 0.05))
+CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.91, 0.05))
+F_TOLERANCE = 0.05  # relative: a threshold qualifies with a mean F-score >= (1 - 0.05) x the best
+RULE = f"highest F-score / Chamfer among thresholds with F-score >= {1 - F_TOLERANCE:.2f} x the best"
+
+
+def choose_threshold(candidates, f_scores: np.ndarray, chamfers_m: np.ndarray, f_tolerance: float = F_TOLERANCE):
+    """``(table, best)``: per-candidate means of ``f_scores`` / ``chamfers_m`` (frames x candidates) and the pick.
+
+    A candidate qualifies with a mean F-score (frames without an F-score left out) of at least
+    ``(1 - f_tolerance)`` x the best. Chamfer is compared over the frames where every qualifying
+    candidate predicts points, so that no threshold is favoured for leaving its hardest frames
+    empty (they count in its F-score as 0); a candidate empty on one of them has no Chamfer there.
+    The pick has the highest F-score / Chamfer; ties go to the higher F-score, then the lower threshold.
+    """
+    f_scores, chamfers_m = np.asarray(f_scores, float), np.asarray(chamfers_m, float)
+    has_f = np.isfinite(f_scores).any(axis=0)
+    mean_f = np.full(len(candidates), np.nan)
+    mean_f[has_f] = np.nanmean(f_scores[:, has_f], axis=0)
+    best_f = np.nanmax(mean_f) if has_f.any() else np.nan
+    qualifying = has_f & (mean_f >= (1 - f_tolerance) * best_f) if has_f.any() else np.ones(len(candidates), bool)
+    compared = np.isfinite(chamfers_m[:, qualifying]).all(axis=1)
+    table = []
+    for column, t in enumerate(candidates):
+        values = chamfers_m[compared, column]
+        table.append(
+            {
+                "threshold": t,
+                "f_score": float(mean_f[column]),
+                "chamfer_m": float(values.mean()) if compared.any() and np.isfinite(values).all() else float("nan"),
+                "empty_frames": int(np.sum(~np.isfinite(chamfers_m[:, column]))),
+                "qualifies": bool(qualifying[column]),
+            }
+        )
+        table[-1]["f_per_chamfer"] = (
+            table[-1]["f_score"] / table[-1]["chamfer_m"] if table[-1]["chamfer_m"] > 0 else 0.0
+        )
+    best = min(
+        (row for row in table if row["qualifies"]),
+        key=lambda row: (
+            -np.nan_to_num(row["f_per_chamfer"], nan=-1.0),
+            -np.nan_to_num(row["f_score"], nan=-1.0),
+            row["threshold"],
+        ),
+    )
+    return table, {**best, "chamfer_frames": int(compared.sum())}
 
 
 def tune_threshold(
@@ -28,31 +75,29 @@ def tune_threshold(
     num_samples: int = 1,
     providers=("CPUExecutionProvider",),
 ) -> dict:
-    """``{"threshold", "f_score", "chamfer_m", "frames", "num_samples", "table"}`` for the best mean F-score."""
+    """``{"threshold", "f_score", "chamfer_m", "frames", "num_samples", "rule", "table"}`` by ``choose_threshold``."""
     runner = load_runner(model_path, threads=threads, seed=seed, providers=providers)
     data = DatasetSplit(dataset_root, "train")
     grid = runner.metadata.grid
     picks = np.unique(np.linspace(0, len(data) - 1, min(frames, len(data))).astype(int))
     steps = num_steps or runner.metadata.default_steps
-    scores = {t: [] for t in candidates}
-    chamfers = {t: [] for t in candidates}
-    for index in picks:
+    scores = np.full((len(picks), len(candidates)), np.nan)
+    chamfers = np.full((len(picks), len(candidates)), np.nan)
+    for row, index in enumerate(picks):
         rah = data.rah_history(int(index), runner.metadata.history_frames)
         probability = runner.predict(rah, num_steps=steps, num_samples=num_samples).probability
         truth = data.lidar(int(index))
         if len(truth) == 0:
             truth = grid.image_to_points(np.asarray(data.bev[int(index)], np.float32), 0.5)
-        for t in candidates:
+        for column, t in enumerate(candidates):
             m = frame_metrics(grid.image_to_points(probability, t), truth)
-            scores[t].append(m.f_score)
-            chamfers[t].append(m.chamfer_m)
-    table = [
-        {
-            "threshold": t,
-            "f_score": float(np.nanmean(scores[t])),
-            "chamfer_m": float(np.nanmean(chamfers[t])) if np.isfinite(chamfers[t]).any() else float("nan"),
-        }
-        for t in candidates
-    ]
-    best = max(table, key=lambda row: (np.nan_to_num(row["f_score"], nan=-1.0), -row["threshold"]))
-    return {**best, "frames": int(len(picks)), "num_steps": steps, "num_samples": num_samples, "table": table}
+            scores[row, column], chamfers[row, column] = m.f_score, m.chamfer_m
+    table, best = choose_threshold(candidates, scores, chamfers)
+    return {
+        **best,
+        "frames": int(len(picks)),
+        "num_steps": steps,
+        "num_samples": num_samples,
+        "rule": RULE,
+        "table": table,
+    }
