@@ -71,3 +71,28 @@ def test_the_threshold_line_says_how_the_run_tuned_it():
     older = {"threshold_tuning": {"consistency": {"threshold": 0.7, "frames": 200}}}
     assert _threshold_source(older) == "tuned on 200 training frames: best mean F-score"
     assert _threshold_source({"threshold_tuning": {}}) == "not tuned"
+
+
+def test_a_given_cfar_setting_keeps_the_grid_search_that_chose_it():
+    from radar_diffusion_ros.eval.card_install import carried_cfar_tuning
+    from radar_diffusion_ros.eval.model_card import cfar_tuning_lines
+
+    params = {"rd_threshold_scale": 1.0, "az_threshold_scale": 12.0}
+    grid = {
+        "frames": 300,
+        "split": "train",
+        "candidates": [{"params": params, "f_score": 0.23, "chamfer_m": 1.7, "hausdorff_m": 7.6}],
+    }
+    previous = {"cfar": {"params": params, "tuning": grid}, "model_sha256": "ab" * 32}
+    given = {"params": params, "tuning": "given (cfar.json)"}
+    carried = carried_cfar_tuning(given, previous)
+    assert carried["tuning"]["candidates"] == grid["candidates"] and "abababab" in carried["tuning"]["carried_over"]
+    assert "given (cfar.json)" in carried["tuning"]["carried_over"]
+    text = "\n".join(cfar_tuning_lines(carried))
+    assert "### OS-CFAR tuning" in text and "carried over" in text
+    # Other parameters, or a tuning of this evaluation's own, are left as they are.
+    other = {"params": {**params, "az_threshold_scale": 9.0}, "tuning": "given (cfar.json)"}
+    assert carried_cfar_tuning(other, previous) == other
+    tuned = {"params": params, "tuning": {**grid, "frames": 20}}
+    assert carried_cfar_tuning(tuned, previous) == tuned
+    assert carried_cfar_tuning(given, {}) == given

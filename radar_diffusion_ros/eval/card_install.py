@@ -63,7 +63,9 @@ class _Inputs:
 
 def install_model(settings: ModelCardSettings, log: Callable[[str], None] = print) -> Path:
     """Install the run's models under ``settings.out`` with evaluation.json and MODEL_CARD.md; the card's path."""
+    previous = _previous_evaluation(settings.out)
     inputs = _load_inputs(settings)
+    inputs.report["cfar"] = carried_cfar_tuning(inputs.report["cfar"], previous)
     log("spot check: regenerating test frames from the dataset's seeds ...")
     try:
         spot = spot_check(
@@ -219,7 +221,7 @@ def _facts_lines(settings: ModelCardSettings, inputs: _Inputs, multi_names: list
         f"{size_mb:.1f} MB ONNX (opset {md.raw.get('opset')}) |",
         f"| input / output | RAH [1, {md.history_frames}, 128, 128] in [0, 1] (RAHBuilder defaults) / BEV probability "
         "[1, 1, 128, 128]; grid 0-16 m, -90..90 deg |",
-        f"| point threshold | {md.threshold:.3f} (tuned by F-score on 200 training frames; the paper uses 64/255 = 0.251) |",
+        f"| point threshold | {md.threshold:.3f} ({_threshold_source(recipe)}; the paper uses 64/255 = 0.251) |",
         *(
             f"| point threshold, {name[len('CD (1 step, ') : -1]} samples | {t['threshold']:.3f} ({t['source']}) |"
             for name, t in inputs.report.get("thresholds", {}).items()
@@ -239,6 +241,33 @@ def _facts_lines(settings: ModelCardSettings, inputs: _Inputs, multi_names: list
         f"| hardware and time | {hardware}; {hours:.1f} h wall clock for this run's training (teacher + distillation) |",
         f"| source revision | {md.source_revision} |",
     ]
+
+
+def _previous_evaluation(out: Path) -> dict:
+    """The evaluation.json of the model being replaced ({} when there is none or it is unreadable)."""
+    try:
+        return json.loads((out / "evaluation.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def carried_cfar_tuning(cfar: dict, previous: dict) -> dict:
+    """``cfar`` with the previous model's OS-CFAR grid search when the evaluation was given the same parameters.
+
+    ``evaluate --cfar-params`` skips the grid search (minutes) and records only "given (...)"; the
+    card must still show how the parameters were tuned on the training split, so the grid that
+    chose them travels with them, marked as carried over, as long as the parameters are identical.
+    """
+    old = previous.get("cfar") or {}
+    if isinstance(cfar.get("tuning"), dict) or not isinstance(old.get("tuning"), dict):
+        return cfar
+    if old.get("params") != cfar.get("params"):
+        return cfar
+    note = (
+        f"carried over from the evaluation of the model before (sha256 {str(previous.get('model_sha256'))[:16]}...), "
+        f"whose grid search chose these parameters; this evaluation was {cfar.get('tuning')}"
+    )
+    return {**cfar, "tuning": {**old["tuning"], "carried_over": note}}
 
 
 def _threshold_source(recipe: dict) -> str:

@@ -148,4 +148,7 @@ def cfar_tuning_lines(cfar: dict) -> list[str]:
             f"| {c['params']['rd_threshold_scale']} | {c['params']['az_threshold_scale']} | {format_value(c['f_score'])} "
             f"| {format_value(c['chamfer_m'])} | {format_value(c['hausdorff_m'])} |"
         )
-    return lines + ["", "(top 8 of the grid by F-score; all in evaluation.json)", ""]
+    lines += ["", "(top 8 of the grid by F-score; all in evaluation.json)", ""]
+    if tuning.get("carried_over"):
+        lines += [f"The grid is {tuning['carried_over']}.", ""]
+    return lines
