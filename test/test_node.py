@@ -401,7 +401,9 @@ def test_scan_on_radar_scan_matches_the_cloud_with_its_header(running, sequence)
         nearest = np.full(grid.num_azimuth_bins, np.inf)
         np.minimum.at(nearest, columns, np.hypot(points[:, 0], points[:, 1]))
         np.testing.assert_allclose(ranges, nearest, atol=1e-4)
-        assert np.isfinite(ranges).sum() > 10 and np.isinf(ranges).any()
+        # Whether some beam sees nothing depends on the model (the hallway's walls can fill every bin);
+        # inf for beams without an occupied cell is checked on an empty scene in test_scan.py.
+        assert np.isfinite(ranges).sum() > 10
         hit = np.isfinite(ranges)
         assert np.all(intensities[hit] > threshold) and np.all(intensities[hit] <= 1) and np.all(intensities[~hit] == 0)
     # Time between scans: the frames came at 3 Hz.
