@@ -35,23 +35,24 @@ def choose_threshold(candidates, f_scores: np.ndarray, chamfers_m: np.ndarray, f
     has_f = np.isfinite(f_scores).any(axis=0)
     mean_f = np.full(len(candidates), np.nan)
     mean_f[has_f] = np.nanmean(f_scores[:, has_f], axis=0)
-    best_f = np.nanmax(mean_f) if has_f.any() else np.nan
-    qualifying = has_f & (mean_f >= (1 - f_tolerance) * best_f) if has_f.any() else np.ones(len(candidates), bool)
+    if has_f.any():
+        qualifying = has_f & (mean_f >= (1 - f_tolerance) * np.nanmax(mean_f))
+    else:
+        qualifying = np.ones(len(candidates), bool)
     compared = np.isfinite(chamfers_m[:, qualifying]).all(axis=1)
     table = []
     for column, t in enumerate(candidates):
         values = chamfers_m[compared, column]
+        chamfer = float(values.mean()) if compared.any() and np.isfinite(values).all() else float("nan")
         table.append(
             {
                 "threshold": t,
                 "f_score": float(mean_f[column]),
-                "chamfer_m": float(values.mean()) if compared.any() and np.isfinite(values).all() else float("nan"),
+                "chamfer_m": chamfer,
+                "f_per_chamfer": float(mean_f[column]) / chamfer if chamfer > 0 else 0.0,
                 "empty_frames": int(np.sum(~np.isfinite(chamfers_m[:, column]))),
                 "qualifies": bool(qualifying[column]),
             }
-        )
-        table[-1]["f_per_chamfer"] = (
-            table[-1]["f_score"] / table[-1]["chamfer_m"] if table[-1]["chamfer_m"] > 0 else 0.0
         )
     best = min(
         (row for row in table if row["qualifies"]),
