@@ -245,8 +245,37 @@ def test_occupied_weight_scales_the_error_on_occupied_pixels():
     assert float(weighted) == pytest.approx(4.0 * float(plain), rel=1e-6)
     with pytest.raises(TrainingError, match="occupied_weight"):
         TrainConfig(mode="edm", dataset="d", out="o", occupied_weight=0.0)
-    with pytest.raises(TrainingError, match="teacher"):
-        TrainConfig(mode="cd", dataset="d", out="o", teacher="t.pt", occupied_weight=2.0)
+    with pytest.raises(TrainingError, match="l2"):
+        TrainConfig(mode="cd", dataset="d", out="o", teacher="t.pt", occupied_weight=2.0, distance="lpips", lpips_weights="w")
+
+
+class _TargetBEV(_ConstantDenoiser):
+    """A distillation target that answers the training BEV itself: the student's error is on its occupied pixels."""
+
+    def __init__(self, bev):
+        super().__init__()
+        self.bev = bev
+
+    def forward(self, x, sigma, rah):
+        return self.bev
+
+
+def test_distillation_occupied_weight_scales_the_l2_distance_on_occupied_pixels():
+    bev = torch.full((2, 1, 8, 8), -1.0)
+    bev[0, 0, 2, 3] = bev[1, 0, 5, 5] = 1.0
+    rah = torch.zeros_like(bev)
+    student, target, teacher = _ConstantDenoiser(), _TargetBEV(bev), _ConstantDenoiser()
+
+    def loss(weight):
+        value, _ = consistency_distillation_loss(
+            student, target, teacher, bev, rah, torch.Generator().manual_seed(0), num_scales=8, occupied_weight=weight
+        )
+        return float(value)
+
+    assert loss(1.0) == pytest.approx(4.0 * 2 / (2 * 64))  # (1 - -1)^2 on 2 of 2 x 64 pixels
+    assert loss(3.0) == pytest.approx(3.0 * loss(1.0), rel=1e-6)
+    config = TrainConfig(mode="cd", dataset="d", out="o", teacher="t.pt", occupied_weight=3.0)
+    assert config.occupied_weight == 3.0
 
 
 def test_lpips_loss_is_used_and_recorded(workdir, teacher, tmp_path):
@@ -461,6 +490,8 @@ def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
         "8",
         "--checkpoint-every",
         "10",
+        "--distill-occupied-weight",
+        "2",
         "--no-progress",
     ]
     assert cli_main(args) == 0
@@ -468,6 +499,9 @@ def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
     assert "estimated time on this machine" in printed and "install with: cp" in printed
     summary = json.loads((out / "recipe.json").read_text())
     assert summary["teacher"]["step"] == 20 and summary["student"]["step"] == 6
+    # The distillation's occupied-pixel weight reaches the student only.
+    assert load_checkpoint(out / "student" / "checkpoint.pt")["train_config"]["occupied_weight"] == 2.0
+    assert load_checkpoint(out / "teacher" / "checkpoint.pt")["train_config"]["occupied_weight"] == 1.0
     cd, edm = read_metadata(out / "default_cd.onnx"), read_metadata(out / "default_edm.onnx")
     assert cd.kind == "consistency" and edm.kind == "edm" and cd.preset == edm.preset == "small"
     assert cd.threshold == summary["threshold_tuning"]["consistency"]["threshold"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from .train import add_common_arguments, config_from_args, run_training
+from .train import add_common_arguments, add_occupied_weight_argument, config_from_args, run_training
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--distance", choices=("auto", "l2", "lpips"), default="auto", help="consistency distance (default auto)"
     )
+    add_occupied_weight_argument(parser)
 
 
 def _teacher_preset(path: str) -> str:

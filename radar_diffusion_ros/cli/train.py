@@ -43,14 +43,16 @@ def scene_weights(args: argparse.Namespace) -> dict[str, float] | None:
         raise CliError(str(exc)) from None
 
 
-def add_occupied_weight_argument(parser: argparse.ArgumentParser, option: str = "--occupied-weight") -> None:
+def add_occupied_weight_argument(
+    parser: argparse.ArgumentParser, option: str = "--occupied-weight", dest: str = "occupied_weight"
+) -> None:
     parser.add_argument(
         option,
         type=float,
         default=1.0,
-        dest="occupied_weight",
-        help="loss weight of the BEV target's occupied pixels relative to free space (default 1: plain MSE); "
-        "> 1 makes the teacher predict thin, sparse obstacles it would otherwise leave out",
+        dest=dest,
+        help="loss weight of the BEV target's occupied pixels relative to free space (default 1: plain MSE / L2); "
+        "> 1 makes the model keep thin, sparse obstacles it would otherwise leave out",
     )
 
 

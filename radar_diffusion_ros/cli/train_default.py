@@ -73,6 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_scene_weights_argument(parser)
     add_occupied_weight_argument(parser, "--teacher-occupied-weight")
+    add_occupied_weight_argument(parser, "--distill-occupied-weight", "distill_occupied_weight")
     add_speed_arguments(parser)
     parser.add_argument("--seed", type=int, default=d.seed)
     parser.add_argument("--threads", type=int, default=d.threads, help="torch threads (0 = torch default)")

@@ -61,12 +61,15 @@ def consistency_distillation_loss(
     distance: Callable | None = None,
     rank_slice: slice = slice(None),
     clamp_teacher: bool = True,
+    occupied_weight: float = 1.0,
 ) -> tuple[torch.Tensor, dict]:
     """``d(f_theta(x_{n+1}, s_{n+1}), f_target(x_hat_n, s_n))`` with ``x_hat_n`` one teacher Heun step back.
 
     ``n`` is uniform on 1..N-1 over the ascending Karras grid of ``num_scales`` levels; ``distance``
     maps two model-scale batches to per-sample distances (default: mean squared error, "L2").
     ``clamp_teacher``: the teacher's denoised estimates are clamped to the data range in that step.
+    ``occupied_weight`` multiplies the L2 distance on the pixels the training target ``bev`` occupies,
+    so that the student pays more for losing the teacher's thin, sparse obstacles than for free space.
     """
     cfg = unwrap(student).config
     sigmas = torch.as_tensor(
@@ -85,7 +88,12 @@ def consistency_distillation_loss(
         target_out = target(x_hat, sigma, rah)
     out = student(x_next, sigma_next, rah)
     if distance is None:
-        per_sample = ((out - target_out) ** 2).mean(dim=(1, 2, 3))
+        squared_error = (out - target_out) ** 2
+        if occupied_weight != 1.0:
+            squared_error = squared_error * torch.where(bev > 0, occupied_weight, 1.0)
+        per_sample = squared_error.mean(dim=(1, 2, 3))
+    elif occupied_weight != 1.0:
+        raise ValueError("occupied_weight weighs the L2 distance's pixels; an LPIPS distance has none")
     else:
         per_sample = distance(out, target_out).reshape(-1)
     loss = per_sample.mean()

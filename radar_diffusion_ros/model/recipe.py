@@ -55,6 +55,7 @@ class Recipe:
     compile: bool = False  # torch.compile the trained networks
     channels_last: bool = False
     occupied_weight: float = 1.0  # the teacher's loss weight on occupied BEV pixels
+    distill_occupied_weight: float = 1.0  # the same for the student's L2 distance to its target
 
     def teacher_config(self) -> TrainConfig:
         return TrainConfig(
@@ -104,6 +105,7 @@ class Recipe:
             channels_last=self.channels_last,
             num_scales=self.num_scales,
             target_ema=self.target_ema,
+            occupied_weight=self.distill_occupied_weight,
         )
 
 

@@ -81,7 +81,8 @@ class TrainConfig:
     channels_last: bool = False
     # Sampling weight of each scene kind's frames (others 1.0), e.g. {"outdoor": 3.0}; None: uniform.
     scene_weights: dict[str, float] | None = None
-    # EDM only: loss weight of the target's occupied pixels relative to free ones (1.0: plain MSE).
+    # Loss weight of the target's occupied pixels relative to free ones (1.0: plain MSE / L2):
+    # the teacher's denoising error, or the student's L2 distance to its target in distillation.
     occupied_weight: float = 1.0
 
     def __post_init__(self) -> None:
@@ -110,8 +111,6 @@ class TrainConfig:
             self.scene_weights = {str(k): float(v) for k, v in sorted(self.scene_weights.items())}
         if not (math.isfinite(self.occupied_weight) and self.occupied_weight > 0):
             raise TrainingError(f"occupied_weight must be a positive number, got {self.occupied_weight}")
-        if self.occupied_weight != 1.0 and self.mode != "edm":
-            raise TrainingError("occupied_weight weights the EDM teacher's loss; distillation follows its teacher")
         if self.init_weights and self.mode != "edm":
             raise TrainingError("init_weights starts an EDM teacher; distillation starts from its --teacher")
         if self.mode == "cd":
@@ -123,6 +122,8 @@ class TrainConfig:
                 raise TrainingError(f"distance must be auto, l2 or lpips, got {self.distance!r}")
             if self.distance == "lpips" and not self.lpips_weights:
                 raise TrainingError("distance 'lpips' needs the LPIPS weight file (--lpips-weights)")
+            if self.occupied_weight != 1.0 and (self.distance == "lpips" or (self.distance == "auto" and self.lpips_weights)):
+                raise TrainingError("occupied_weight weighs the L2 distance's pixels: use --distance l2 with it")
 
     def to_dict(self) -> dict:
         return asdict(self)

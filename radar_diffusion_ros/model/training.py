@@ -216,6 +216,7 @@ class CDTrainer(Trainer):
             self.distance,
             rank_slice,
             self.config.clamp_teacher,
+            self.config.occupied_weight,
         )
 
     def _after_optimizer_step(self) -> None:
