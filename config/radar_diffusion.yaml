@@ -36,9 +36,9 @@
     # Model (empty: the packaged default consistency model)
     model_path: ""
     execution_providers: [CPUExecutionProvider]   # e.g. ["OpenVINOExecutionProvider:precision=bf16", CPUExecutionProvider]
-    threads: 1                                # onnxruntime intra-op threads: 1 leaves a core of a 2-core computer to
-                                              # DDS and the RAH (benchmark-node: lower and steadier p95 than 2)
-    spin_wait: false                          # true: onnxruntime threads spin between operators (only with idle cores)
+    threads: 2                                # onnxruntime intra-op threads (benchmark-node on 2 cores: p95 lower than 1
+                                              # at the same CPU per frame; the RAH's BLAS runs single-threaded)
+    spin_wait: false                          # true: onnxruntime threads keep spinning between inferences (a core of CPU)
     seed: 0
 
     # Radar configuration (empty: packaged ColoRadar AWR1843 files)

@@ -50,3 +50,27 @@ def describe_cpu() -> str:
     vector = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else platform.machine()
     bf16 = "AMX" if "amx_bf16" in flags else "AVX512-BF16" if "avx512_bf16" in flags else "no native bf16"
     return f"{cpu_model()}, {os.cpu_count()} CPUs, {vector}, {bf16}"
+
+
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def limit_blas_threads(threads: int = 1) -> str | None:
+    """Cap numpy/scipy's BLAS thread pools at ``threads`` unless the user set a ``*_NUM_THREADS``; a warning or None.
+
+    After each call OpenBLAS's idle workers spin for about 2^28 cycles (~0.1 s): the RAH's small
+    matrix products left one core busy-waiting through the onnxruntime inference that follows, on a
+    2-core computer the core its second thread needs. Needs threadpoolctl (requirements.txt); without
+    it the pools stay as they are and the returned line says so.
+    """
+    if any(os.environ.get(name) for name in BLAS_THREAD_VARIABLES):
+        return None
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return (
+            "BLAS threads not limited (pip install threadpoolctl, or set OPENBLAS_NUM_THREADS=1): "
+            "idle OpenBLAS workers spin on the cores the inference needs"
+        )
+    threadpool_limits(limits=threads, user_api="blas")
+    return None

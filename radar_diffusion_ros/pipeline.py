@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .grid import PolarGrid
+from .hardware import limit_blas_threads
 from .radar.adc import RadarFrameError, frame_from_message, samples_to_cube
 from .radar.cfar import OSCFARDetector
 from .radar.config import RadarConfig, Waveform
@@ -77,10 +78,12 @@ class RadarPipeline:
 
     ``runner`` is a :class:`radar_diffusion_ros.model.runner.ConsistencyRunner` (or anything with
     its ``metadata`` and ``predict``). The grid and RAH parameters come from the model's metadata,
-    so the RAH is built exactly as for the training data.
+    so the RAH is built exactly as for the training data. The process's BLAS runs single-threaded
+    (:func:`radar_diffusion_ros.hardware.limit_blas_threads`): the cores belong to the inference.
     """
 
     def __init__(self, runner, config: RadarConfig, settings: PipelineSettings | None = None):
+        self.blas_warning = limit_blas_threads(1)
         self.runner = runner
         meta = runner.metadata
         self.grid: PolarGrid = meta.grid

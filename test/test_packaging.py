@@ -35,10 +35,14 @@ PYTHON_DEPENDENCIES = {
 }
 # Brought by rosbags (its compressed-chunk readers), used by the bag salvage.
 PROVIDED_BY = {"lz4": "rosbags", "backports": "rosbags"}
-# Imported only when asked for (execution_providers naming OpenVINO; publish_odometry): no rosdep key
-# exists for them, a pip install the README documents; requirements.txt installs them (OpenVINO on
-# x86_64 Linux).
-OPTIONAL_RUNTIME = {"onnxruntime_ep_openvino": "onnxruntime-ep-openvino", "small_gicp": "small_gicp"}
+# Imported only when asked for (execution_providers naming OpenVINO; publish_odometry) or where the
+# node runs on without them with a warning (threadpoolctl): no rosdep key exists for them, a pip
+# install the README documents; requirements.txt installs them (OpenVINO on x86_64 Linux).
+OPTIONAL_RUNTIME = {
+    "onnxruntime_ep_openvino": "onnxruntime-ep-openvino",
+    "small_gicp": "small_gicp",
+    "threadpoolctl": "threadpoolctl",
+}
 TRAINING_ONLY = {"torch", "onnx", "matplotlib", "contourpy", "pypatchworkpp", "psutil", "yaml", "evo", "kiss_icp"}
 
 

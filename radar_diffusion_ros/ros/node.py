@@ -165,6 +165,8 @@ class RadarDiffusionNode(Node):
         meta = self.runner.metadata
         for warning in self.runner.provider_warnings:
             self.get_logger().warning(f"execution_providers: {warning}")
+        if self.pipeline.blas_warning:
+            self.get_logger().warning(self.pipeline.blas_warning)
         qos = self.subscription.qos_profile
         self.get_logger().info(
             f"model {self.runner.model_path.name} ({meta.kind}, preset {meta.preset}, history {meta.history_frames}, "

@@ -65,12 +65,13 @@ def percentiles_ms(values) -> tuple[float, float, float]:
 
 def inference_settings(node_parameters: dict) -> tuple[int, bool, list[str]]:
     """The node's threads, spin_wait and execution providers: its parameters file, then ``node_parameters``."""
-    defaults = node_file_parameters()
-    threads = int(node_parameters.get("threads", defaults.get("threads", 1)))
-    spin_wait = str(node_parameters.get("spin_wait", defaults.get("spin_wait", False))).lower() == "true"
-    providers = node_parameters.get(
-        "execution_providers", defaults.get("execution_providers", ["CPUExecutionProvider"])
-    )
+    from .node_parameters import NODE_PARAMETERS
+
+    defaults = {name: NODE_PARAMETERS[name].default for name in ("threads", "spin_wait", "execution_providers")}
+    defaults.update(node_file_parameters())
+    threads = int(node_parameters.get("threads", defaults["threads"]))
+    spin_wait = str(node_parameters.get("spin_wait", defaults["spin_wait"])).lower() == "true"
+    providers = node_parameters.get("execution_providers", defaults["execution_providers"])
     if isinstance(providers, str):
         import yaml
 
@@ -149,6 +150,7 @@ def _stream_rounds(settings, node_parameters, frames, waveform, count: int, roun
         with client._lock:
             client.collected.clouds.clear()
         before = client.latest_diagnostics() or {}
+        cpu_before_s = _cpu_seconds(node.pid())
         for r in range(rounds):
             alone.measure(max(10, count // (2 * rounds)))
             in_round = count // rounds + (1 if r < count % rounds else 0)
@@ -156,6 +158,7 @@ def _stream_rounds(settings, node_parameters, frames, waveform, count: int, roun
             stamps += client.stream(frames, waveform, settings.rate, count=in_round)
             client.wait_for_clouds(len(stamps), 10)
             elapsed += time.monotonic() - started
+        node_cpu_s = _cpu_seconds(node.pid()) - cpu_before_s
         time.sleep(1.5)  # one more diagnostics period
         diagnostics = client.latest_diagnostics() or {}
         clouds = list(client.collected.clouds)
@@ -166,10 +169,19 @@ def _stream_rounds(settings, node_parameters, frames, waveform, count: int, roun
     return {
         "latencies": [c.received_s - c.stamp_s for c in clouds if round(c.stamp_s, 6) in sent],
         "elapsed_s": elapsed,
+        "node_cpu_ms_per_frame": 1e3 * node_cpu_s / max(1, len(stamps)),
         "diagnostics": diagnostics,
         "dropped": int(diagnostics.get("Frames dropped", 0)) - int(before.get("Frames dropped", 0)),
         "received": int(diagnostics.get("Frames received", 0)) - int(before.get("Frames received", 0)),
     }
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process, all its threads (the node idles during the pipeline-alone rounds)."""
+    import psutil
+
+    times = psutil.Process(pid).cpu_times()
+    return times.user + times.system
 
 
 def _report(title: str, rate_hz: float, count: int, rounds: int, alone: _PipelineAlone, measured: dict):
@@ -194,6 +206,8 @@ def _report(title: str, rate_hz: float, count: int, rounds: int, alone: _Pipelin
         f"- clouds received: {len(latencies)} of {count} frames sent; node counted {measured['received']} received, "
         f"{dropped} dropped",
         f"- sustained output rate: {len(latencies) / measured['elapsed_s']:.2f} Hz",
+        f"- node CPU: {measured['node_cpu_ms_per_frame']:.1f} ms per frame (user + system, all its threads; "
+        f"{1e3 / rate_hz:.0f} ms per frame would be one core)",
         "",
         "| latency | p50 (ms) | p95 (ms) | max (ms) |",
         "| --- | ---: | ---: | ---: |",
@@ -225,6 +239,7 @@ def _report(title: str, rate_hz: float, count: int, rounds: int, alone: _Pipelin
         "end_to_end_ms": e2e,
         "pipeline_ms": pipe,
         "overhead_p50_ms": overhead_p50,
+        "node_cpu_ms_per_frame": measured["node_cpu_ms_per_frame"],
         "node_transport_handoff_publish_p50_ms": own_overhead,
         "rounds": rounds,
         "diagnostics": diagnostics,

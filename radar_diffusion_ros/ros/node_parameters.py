@@ -50,15 +50,15 @@ NODE_PARAMETERS = ParameterTable(
         ),
         Spec(
             "threads",
-            1,
-            "onnxruntime intra-op threads (1 keeps a core of a 2-core computer free for DDS and the RAH)",
+            2,
+            "onnxruntime intra-op threads (2 on a 2-core computer: the RAH's BLAS runs single-threaded beside them)",
             range=ONNX_THREADS_RANGE,
         ),
         Spec(
             "spin_wait",
             False,
-            "onnxruntime worker threads spin between operators instead of sleeping "
-            "(faster on an otherwise idle machine with spare cores)",
+            "onnxruntime worker threads keep spinning between inferences instead of stopping when one ends "
+            "(no faster at 10 Hz, and costs about a core of CPU)",
         ),
         Spec("seed", 0, "seed of the diffusion noise", range=(0, 2**31 - 1)),
         Spec(

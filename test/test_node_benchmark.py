@@ -1,0 +1,31 @@
+"""`radar-diffusion benchmark-node`: the live node's latency, drops and CPU, in the report it writes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from node_helpers import export_tiny_model
+
+from radar_diffusion_ros.ros.streaming import local_ros_environment
+
+pytestmark = pytest.mark.ros
+
+
+def test_benchmark_node_reports_every_cloud_its_latency_and_the_nodes_cpu(tmp_path):
+    model = export_tiny_model(tmp_path / "tiny.onnx")
+    out = tmp_path / "bench"
+    command = [sys.executable, "-m", "radar_diffusion_ros.cli", "benchmark-node", "--seconds", "2", "--rounds", "1"]
+    command += ["--warmup-frames", "3", "--model", str(model), "--node-param", "threads:=1", "--out", str(out)]
+    result = subprocess.run(command, env=local_ros_environment(), capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    record = json.loads((out / "benchmark_node.json").read_text())
+    assert record["frames"] == 20 and record["clouds"] == 20 and record["dropped"] == 0
+    p50, p95, worst = record["end_to_end_ms"]
+    assert 0 < p50 <= p95 <= worst < 1000
+    # The node works on every frame: some CPU per frame, and less than both cores' whole period.
+    assert 0 < record["node_cpu_ms_per_frame"] < 200
+    text = (out / "benchmark_node.md").read_text()
+    assert "ms per frame (user + system" in text and ", 1 threads" in text and "end to end" in text
