@@ -246,7 +246,9 @@ def test_occupied_weight_scales_the_error_on_occupied_pixels():
     with pytest.raises(TrainingError, match="occupied_weight"):
         TrainConfig(mode="edm", dataset="d", out="o", occupied_weight=0.0)
     with pytest.raises(TrainingError, match="l2"):
-        TrainConfig(mode="cd", dataset="d", out="o", teacher="t.pt", occupied_weight=2.0, distance="lpips", lpips_weights="w")
+        TrainConfig(
+            mode="cd", dataset="d", out="o", teacher="t.pt", occupied_weight=2.0, distance="lpips", lpips_weights="w"
+        )
 
 
 class _TargetBEV(_ConstantDenoiser):

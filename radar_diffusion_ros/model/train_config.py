@@ -122,7 +122,9 @@ class TrainConfig:
                 raise TrainingError(f"distance must be auto, l2 or lpips, got {self.distance!r}")
             if self.distance == "lpips" and not self.lpips_weights:
                 raise TrainingError("distance 'lpips' needs the LPIPS weight file (--lpips-weights)")
-            if self.occupied_weight != 1.0 and (self.distance == "lpips" or (self.distance == "auto" and self.lpips_weights)):
+            if self.occupied_weight != 1.0 and (
+                self.distance == "lpips" or (self.distance == "auto" and self.lpips_weights)
+            ):
                 raise TrainingError("occupied_weight weighs the L2 distance's pixels: use --distance l2 with it")
 
     def to_dict(self) -> dict:
