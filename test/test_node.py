@@ -345,7 +345,8 @@ def test_scan_on_radar_scan_matches_the_cloud_with_its_header(running, sequence)
     """sensor_msgs/LaserScan on /radar/scan: one beam per azimuth bin, the range-bin centre of the
     nearest occupied cell (inf without one), the cloud's header; publish_scan:=false stops and
     unadvertises it. With cell-centre points the beams are exactly the nearest cloud point per bin;
-    the default sub-cell points stay within half a range bin of them."""
+    the default sub-cell points move at most one cell from their centres (subcell.py), so the nearest
+    one stays within a range bin of the nearest beam."""
     from sensor_msgs.msg import LaserScan, PointCloud2
 
     from radar_diffusion_ros.pointcloud2 import read_points
@@ -380,7 +381,7 @@ def test_scan_on_radar_scan_matches_the_cloud_with_its_header(running, sequence)
         finite = np.isfinite(ranges)
         assert points.shape[0] > 0 and finite.any()
         nearest = np.min(np.hypot(points[:, 0], points[:, 1]))
-        assert abs(nearest - np.min(ranges[finite])) <= grid.range_resolution_m / 2 + 1e-6
+        assert abs(nearest - np.min(ranges[finite])) <= grid.range_resolution_m + 1e-6
     threshold = node.node.get_parameter("threshold").value
     by_stamp = {(c.header.stamp.sec, c.header.stamp.nanosec): c for c in clouds}
     for scan in scans[-3:]:
