@@ -31,7 +31,11 @@ def test_every_scene_kind_is_judged_on_both_cd_and_f():
     assert verdict == ["- every scene kind better than OS-CFAR on both CD and F: NOT met (outdoor)"]
     lines = targets(SUMMARY, "CD (1 step)", "EDM (Heun 40)")
     assert "0.77 x (target <= 0.5 x): NOT met" in lines[0] and "1.67 x (target >= 2 x): NOT met" in lines[1]
-    assert lines[2].endswith("met") and "1.05 x (target within 10 %): met" in lines[3]
+    assert lines[2].endswith("met") and lines[3].endswith("1.05 x (target: at most 10 % above it): met")
+    # What distillation costs is bounded: a student better than its teacher meets the target, one worse by > 10 % not.
+    for student_cd, verdict in ((0.9, "met: the student is better than its teacher"), (1.25, "NOT met")):
+        summary = {**SUMMARY, "CD (1 step)": {**SUMMARY["CD (1 step)"], "all": _scene(student_cd, 0.30, 4.0)}}
+        assert targets(summary, "CD (1 step)", "EDM (Heun 40)")[3].endswith(f"(target: at most 10 % above it): {verdict}")
 
 
 def test_the_teacher_history_adds_up_every_segment():

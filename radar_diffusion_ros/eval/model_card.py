@@ -37,10 +37,13 @@ def targets(summary: dict, cd_name: str, edm_name: str | None) -> list[str]:
     if edm_name:
         edm = summary[edm_name]["all"]
         ratio = cd["chamfer_m"] / edm["chamfer_m"]
-        verdict = "met" if abs(ratio - 1) <= 0.10 else ("NOT met: the student is better" if ratio < 0.9 else "NOT met")
+        # The target bounds what distillation costs: a student better than its teacher meets it.
+        verdict = "met" if ratio <= 1.10 else "NOT met"
+        if ratio < 0.90:
+            verdict += ": the student is better than its teacher"
         lines.append(
             f"- Chamfer vs its EDM teacher ({edm_name}): {cd['chamfer_m']:.3f} vs {edm['chamfer_m']:.3f} m = {ratio:.2f} x "
-            f"(target within 10 %): {verdict}"
+            f"(target: at most 10 % above it): {verdict}"
         )
     return lines
 
