@@ -35,7 +35,9 @@ def test_every_scene_kind_is_judged_on_both_cd_and_f():
     # What distillation costs is bounded: a student better than its teacher meets the target, one worse by > 10 % not.
     for student_cd, verdict in ((0.9, "met: the student is better than its teacher"), (1.25, "NOT met")):
         summary = {**SUMMARY, "CD (1 step)": {**SUMMARY["CD (1 step)"], "all": _scene(student_cd, 0.30, 4.0)}}
-        assert targets(summary, "CD (1 step)", "EDM (Heun 40)")[3].endswith(f"(target: at most 10 % above it): {verdict}")
+        assert targets(summary, "CD (1 step)", "EDM (Heun 40)")[3].endswith(
+            f"(target: at most 10 % above it): {verdict}"
+        )
 
 
 def test_the_teacher_history_adds_up_every_segment():
