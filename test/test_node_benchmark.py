@@ -29,3 +29,13 @@ def test_benchmark_node_reports_every_cloud_its_latency_and_the_nodes_cpu(tmp_pa
     assert 0 < record["node_cpu_ms_per_frame"] < 200
     text = (out / "benchmark_node.md").read_text()
     assert "ms per frame (user + system" in text and ", 1 threads" in text and "end to end" in text
+
+
+def test_the_cpu_of_a_node_process_that_ended_is_not_a_number_rather_than_a_traceback():
+    import math
+
+    from radar_diffusion_ros.ros.node_benchmark import _cpu_seconds
+
+    ended = subprocess.Popen([sys.executable, "-c", "pass"])
+    ended.wait()
+    assert math.isnan(_cpu_seconds(ended.pid))

@@ -177,10 +177,14 @@ def _stream_rounds(settings, node_parameters, frames, waveform, count: int, roun
 
 
 def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process, all its threads (the node idles during the pipeline-alone rounds)."""
+    """User + system CPU time of a process, all its threads (the node idles during the pipeline-alone rounds);
+    NaN once the process has ended (its missing clouds are reported as such)."""
     import psutil
 
-    times = psutil.Process(pid).cpu_times()
+    try:
+        times = psutil.Process(pid).cpu_times()
+    except psutil.Error:
+        return float("nan")
     return times.user + times.system
 
 
@@ -206,8 +210,12 @@ def _report(title: str, rate_hz: float, count: int, rounds: int, alone: _Pipelin
         f"- clouds received: {len(latencies)} of {count} frames sent; node counted {measured['received']} received, "
         f"{dropped} dropped",
         f"- sustained output rate: {len(latencies) / measured['elapsed_s']:.2f} Hz",
-        f"- node CPU: {measured['node_cpu_ms_per_frame']:.1f} ms per frame (user + system, all its threads; "
-        f"{1e3 / rate_hz:.0f} ms per frame would be one core)",
+        (
+            f"- node CPU: {measured['node_cpu_ms_per_frame']:.1f} ms per frame (user + system, all its threads; "
+            f"{1e3 / rate_hz:.0f} ms per frame would be one core)"
+            if np.isfinite(measured["node_cpu_ms_per_frame"])
+            else "- node CPU: not measured (the node process ended during the run)"
+        ),
         "",
         "| latency | p50 (ms) | p95 (ms) | max (ms) |",
         "| --- | ---: | ---: | ---: |",
