@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from . import CliError
-from .options import add_array_orientation, int_in
-from .target_options import add_bev_target, bev_params
+from .dataset_options import add_frame_options, prepare_options
+from .options import add_array_orientation
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,47 +27,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--single-split", choices=("train", "test"), default="test", help="split of a single recording")
     parser.add_argument("--calib", type=Path, help="ColoRadar calib/ folder (default: <root>/calib, else packaged)")
     parser.add_argument(
-        "--max-offset", type=float, default=0.05, help="max radar-LiDAR stamp offset in s (default 0.05)"
-    )
-    parser.add_argument(
         "--no-motion-compensation",
         action="store_true",
         help="do not move the LiDAR scan to the radar stamp with the poses",
     )
-    parser.add_argument(
-        "--store-adc",
-        choices=("none", "test", "all"),
-        default="all",
-        help="splits keeping raw ADC (786 KB a frame) for OS-CFAR",
-    )
-    parser.add_argument("--adc-stride", type=int, default=10, help="keep the ADC of every N-th frame (default 10)")
-    parser.add_argument(
-        "--workers", type=int_in(1, what="a worker count"), default=2, help="worker processes (default 2)"
-    )
-    parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_bev_target(parser)
+    add_frame_options(parser)
     add_array_orientation(parser, default=None, what="the recordings' radar")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..data.coloradar import RecordingError
-    from ..data.frames import PrepareError, PrepareOptions
+    from ..data.frames import PrepareError
     from ..data.prepare import prepare_recordings
 
     if args.out.exists() and any(args.out.iterdir()):
         raise CliError(f"{args.out}: exists and is not empty")
     try:
-        options = PrepareOptions(
-            workers=args.workers,
-            store_adc=args.store_adc,
-            adc_stride=args.adc_stride,
-            max_pair_offset_s=args.max_offset,
-            motion_compensation=not args.no_motion_compensation,
-            progress=not args.quiet,
-            preview=not args.no_preview,
-            array_orientation=args.array_orientation,
-            bev_params=bev_params(args),
+        options = prepare_options(
+            args, motion_compensation=not args.no_motion_compensation, array_orientation=args.array_orientation
         )
         result = prepare_recordings(
             args.source, args.out, options, split=args.split, calib=args.calib, single_split=args.single_split

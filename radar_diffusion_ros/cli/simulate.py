@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 from . import CliError
-from .options import add_array_orientation, int_in
-from .target_options import add_bev_target, bev_params
+from .dataset_options import add_frame_options, prepare_options
+from .options import add_array_orientation
 
 FORMATS = ("dataset", "rosbag1", "rosbag2", "export")
 
@@ -47,32 +47,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "dataset, e.g. to re-evaluate a model",
     )
     parser.add_argument(
-        "--workers",
-        type=int_in(1, what="a worker count"),
-        default=2,
-        help="worker processes, one sequence each at a time (default 2)",
+        "--extra-train-sequences",
+        metavar="KIND=N[,KIND=N...]",
+        help="N more training sequences of these kinds (new scenes; e.g. outdoor=28): the test split and the "
+        "other sequences stay the same",
     )
-    parser.add_argument(
-        "--store-adc",
-        choices=("none", "test", "all"),
-        default="all",
-        help="splits that keep raw ADC for OS-CFAR (dataset format)",
-    )
-    parser.add_argument("--adc-stride", type=int, default=10, help="keep the ADC of every N-th frame (default 10)")
-    parser.add_argument("--max-offset", type=float, default=0.05, help="radar-LiDAR pairing: max stamp offset in s")
     parser.add_argument(
         "--heatmaps",
         action="store_true",
         help="export format: also write ColoRadar's own heatmaps of every radar frame (single_chip/heatmaps/)",
     )
-    parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_bev_target(parser)
+    add_frame_options(parser)
     add_array_orientation(parser, what="the simulated rig")
 
 
+def kind_counts(text: str | None) -> dict[str, int]:
+    """``"outdoor=28,corner=4"`` -> ``{"outdoor": 28, "corner": 4}``; None or "" -> {}."""
+    counts = {}
+    for item in filter(None, (text or "").split(",")):
+        name, _, value = item.partition("=")
+        try:
+            counts[name.strip()] = int(value)
+        except ValueError:
+            raise CliError(f"--extra-train-sequences: expected KIND=N[,KIND=N...], got {item!r}") from None
+    return counts
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..data.frames import PrepareError, PrepareOptions
+    from ..data.frames import PrepareError
     from ..sim.sources import SimulationPlan, simulate_dataset, simulate_recordings
 
     kinds = tuple(k.strip() for k in args.scenes.split(",") if k.strip())
@@ -85,16 +87,9 @@ def run(args: argparse.Namespace) -> int:
             test_fraction=args.test_fraction,
             array_orientation=args.array_orientation,
             splits=tuple(k.strip() for k in args.splits.split(",") if k.strip()),
+            extra_train_sequences=kind_counts(args.extra_train_sequences),
         )
-        options = PrepareOptions(
-            workers=args.workers,
-            store_adc=args.store_adc,
-            adc_stride=args.adc_stride,
-            max_pair_offset_s=args.max_offset,
-            progress=not args.quiet,
-            preview=not args.no_preview,
-            bev_params=bev_params(args),
-        )
+        options = prepare_options(args)
     except PrepareError as exc:
         raise CliError(str(exc)) from None
     if args.heatmaps and args.format != "export":

@@ -153,6 +153,10 @@ class SimulationPlan:
     # Splits to simulate: the sequences (seeds, scenes) of a split do not depend on the others, so
     # the test split alone is the same data as in the full dataset.
     splits: tuple[str, ...] = ("train", "test")
+    # More training sequences of some kinds ({kind: count}), after each kind's ``sequences_per_kind``:
+    # new scenes for the kinds whose scenes vary most, with the test split and every other
+    # sequence unchanged (a sequence's seeds depend only on the master seed, its kind and its index).
+    extra_train_sequences: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         try:
@@ -169,6 +173,11 @@ class SimulationPlan:
             raise PrepareError("sequences per scene and frames per sequence must be at least 1")
         if not 0.0 <= self.test_fraction < 1.0:
             raise PrepareError(f"test_fraction must be in [0, 1), got {self.test_fraction}")
+        for kind, count in self.extra_train_sequences.items():
+            if kind not in self.kinds:
+                raise PrepareError(f"extra training sequences of {kind!r}: not one of the simulated kinds {self.kinds}")
+            if not isinstance(count, (int, np.integer)) or count < 0:
+                raise PrepareError(f"extra training sequences of {kind!r}: need a count >= 0, got {count!r}")
 
     def sequences(self) -> list[dict]:
         """One entry per sequence: name, kind, seeds, split (the last runs of each kind test)."""
@@ -183,9 +192,9 @@ class SimulationPlan:
         n = self.sequences_per_kind
         num_test = 0 if n < 2 else max(1, int(round(self.test_fraction * n))) if self.test_fraction > 0 else 0
         for kind in self.kinds:
-            for i in range(n):
+            for i in range(n + int(self.extra_train_sequences.get(kind, 0))):
                 seeds = np.random.default_rng([self.seed, SCENE_KINDS.index(kind), i]).integers(0, 2**31 - 1, 2)
-                split = "test" if i >= n - num_test else "train"
+                split = "test" if n - num_test <= i < n else "train"
                 if split not in self.splits:
                     continue
                 out.append(
