@@ -51,6 +51,8 @@
     # Run-time tunables
     # threshold: BEV probability for a point; not set here, so the model's own (tuned on its training
     # split, in its metadata; the paper's 64/255 = 0.251 when untuned) applies. Set it to override.
+    # peak_threshold: faint local maxima (5 x 5 cells) above it are points too; not set here, so the
+    # model's own (tuned with the threshold; 0 = off for models without one) applies.
     num_steps: 1                              # 1 = one-step consistency sampling
     num_samples: 1                            # >1: K noise seeds in one batch, intensity = agreement
     max_range_m: 16.0

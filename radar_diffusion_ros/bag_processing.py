@@ -50,6 +50,7 @@ class ProcessSettings:
     cfar_topic: str = in_root_namespace(OUTPUT_TOPICS["cfar"])
     copy_topics: list[str] = field(default_factory=list)
     threshold: float | None = None  # None: the model's
+    peak_threshold: float | None = None  # None: the model's (occupancy.py; 0: off)
     num_steps: int = 1
     num_samples: int = 1
     history_frames: int = 1
@@ -61,10 +62,12 @@ class ProcessSettings:
     coupling: CouplingChoice = True
     array_orientation: str | None = None
 
-    def pipeline_settings(self, threshold: float) -> PipelineSettings:
-        """The pipeline's settings, ``threshold`` standing in for an unset one; a ProcessError names a bad field."""
+    def pipeline_settings(self, threshold: float, peak_threshold: float = 0.0) -> PipelineSettings:
+        """The pipeline's settings, the model's ``threshold`` and ``peak_threshold`` standing in for unset ones;
+        a ProcessError names a bad field."""
         settings = PipelineSettings(
             threshold=threshold if self.threshold is None else self.threshold,
+            peak_threshold=peak_threshold if self.peak_threshold is None else self.peak_threshold,
             num_steps=self.num_steps,
             num_samples=self.num_samples,
             history_frames=self.history_frames,
@@ -161,7 +164,7 @@ def _open_inputs(settings: ProcessSettings):
             )
         except ModelError as exc:
             raise ProcessError(f"model: {exc}") from None
-        pipeline_settings = settings.pipeline_settings(runner.metadata.threshold)
+        pipeline_settings = settings.pipeline_settings(runner.metadata.threshold, runner.metadata.peak_threshold)
         try:
             antenna = load_antenna(settings.antenna)
         except RadarConfigError as exc:

@@ -15,6 +15,7 @@ import numpy as np
 
 from .grid import PolarGrid
 from .hardware import limit_blas_threads
+from .occupancy import occupied_cells
 from .radar.adc import RadarFrameError, frame_from_message, samples_to_cube
 from .radar.cfar import OSCFARDetector
 from .radar.config import RadarConfig, Waveform
@@ -37,6 +38,7 @@ class PipelineSettings:
     """Run-time settings (the node's dynamic parameters)."""
 
     threshold: float = 64 / 255
+    peak_threshold: float = 0.0  # faint local maxima above it are points too (occupancy.py); 0: off
     num_steps: int = 1
     num_samples: int = 1
     max_range_m: float = math.inf
@@ -46,6 +48,8 @@ class PipelineSettings:
     def validate(self, grid: PolarGrid) -> None:
         if not 0.0 <= self.threshold < 1.0:
             raise PipelineSettingsError(f"threshold must be in [0, 1), got {self.threshold}")
+        if not 0.0 <= self.peak_threshold < 1.0:
+            raise PipelineSettingsError(f"peak_threshold must be in [0, 1), got {self.peak_threshold}")
         if not 1 <= self.num_steps <= 40:
             raise PipelineSettingsError(f"num_steps must be in [1, 40], got {self.num_steps}")
         if not 1 <= self.num_samples <= 16:
@@ -104,7 +108,10 @@ class RadarPipeline:
         self.model_history = int(getattr(meta, "history_frames", 1))
         self._rah_history: deque[np.ndarray] = deque(maxlen=self.model_history)
         self._bev_history: deque[np.ndarray] = deque(maxlen=30)
-        self.settings = settings or PipelineSettings(threshold=float(getattr(meta, "threshold", 64 / 255)))
+        self.settings = settings or PipelineSettings(
+            threshold=float(getattr(meta, "threshold", 64 / 255)),
+            peak_threshold=float(getattr(meta, "peak_threshold", 0.0)),
+        )
         self.settings.validate(self.grid)
         self._last_stamp_s: float | None = None
 
@@ -197,7 +204,9 @@ class RadarPipeline:
         """
         settings = output.settings or self.settings
         scan_time_s = output.frame_interval_s or self.waveform.frame_period_s or 0.0
-        return scan_from_bev(self.grid, output.bev, settings.threshold, settings.max_range_m, scan_time_s)
+        return scan_from_bev(
+            self.grid, output.bev, settings.threshold, settings.max_range_m, scan_time_s, settings.peak_threshold
+        )
 
     def cfar_points(self, cube: np.ndarray) -> np.ndarray:
         """The OS-CFAR baseline cloud of a frame (tens of ms: run it after publishing the dense cloud)."""
@@ -213,7 +222,7 @@ class RadarPipeline:
         recent = list(self._bev_history)[-settings.history_frames :]
         averaged = np.mean(recent, axis=0) if len(recent) > 1 else recent[0]
         probability, confidence = averaged[0], averaged[1]
-        mask = probability > settings.threshold
+        mask = occupied_cells(probability, settings.threshold, settings.peak_threshold)
         if math.isfinite(settings.max_range_m) and settings.max_range_m < self.grid.max_range_m:
             mask[self.grid.range_centers_m() > settings.max_range_m] = False
         return place_points(self.grid, mask, confidence, probability, settings.point_placement), probability

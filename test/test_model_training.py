@@ -452,6 +452,10 @@ def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
     assert "Chamfer" in tuning["rule"] and any(
         row["threshold"] == cd.threshold and row["qualifies"] for row in tuning["table"]
     )
+    # The peak threshold is tuned after it (0: off) and exported with it, for each model.
+    assert cd.peak_threshold == tuning["peak_threshold"] == summary["models"]["consistency"]["peak_threshold"]
+    assert edm.peak_threshold == summary["threshold_tuning"]["edm"]["peak_threshold"]
+    assert any(row["threshold"] == 0.0 for row in tuning["peak_table"])
     # The mean of 4 samples gets its own threshold, tuned on training frames too.
     assert cd.threshold_for(4) == summary["threshold_tuning"]["consistency_mean_of_4"]["threshold"]
     # The exported metadata names the dataset and checkpoint, not folders of the training machine.

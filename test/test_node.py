@@ -157,8 +157,14 @@ def test_parameter_service_changes_output_and_rejects_bad_values(running, sequen
         (too_far,) = set_parameters(client, max_range_m=40.0)
         assert not too_far.successful
         assert node.node.get_parameter("threshold").value == pytest.approx(0.85)
+        (peaks,) = set_parameters(client, peak_threshold=0.2)
+        assert peaks.successful, peaks.reason
+        assert wait_until(lambda: node.node.pipeline.settings.peak_threshold == pytest.approx(0.2), 5)
+        (bad_peaks,) = set_parameters(client, peak_threshold=1.5)
+        assert not bad_peaks.successful and "peak_threshold" in bad_peaks.reason
     finally:
-        set_parameters(client, threshold=float(node.node.runner.metadata.threshold))
+        metadata = node.node.runner.metadata
+        set_parameters(client, threshold=float(metadata.threshold), peak_threshold=float(metadata.peak_threshold))
 
 
 def diagnostics(client: StreamClient, timeout_s: float = 5.0) -> dict:

@@ -102,3 +102,31 @@ def test_tune_threshold_on_training_frames_skips_the_halo_and_reports_the_rule(d
     assert rows[0.7]["empty_frames"] == len(data) and rows[0.7]["f_score"] == 0.0 and not rows[0.7]["qualifies"]
     assert result["chamfer_frames"] == len(data)
     assert "Chamfer" in result["rule"]
+
+
+class _FaintFarRunner(_HaloRunner):
+    """The target drawn at ``target`` up to 5 m with a halo, and at ``far`` (a faint plateau) beyond."""
+
+    def predict(self, rah, num_steps, num_samples):
+        probability = super().predict(rah, num_steps, num_samples).probability
+        far = np.asarray(self.data.bev[self.calls - 1], np.float32) > 0.5
+        far[: int(5.0 / self.metadata.grid.range_resolution_m)] = False
+        probability[far] = self.far
+        return SimpleNamespace(probability=probability)
+
+
+def test_tune_threshold_finds_the_peak_threshold_that_keeps_faint_far_targets(dataset, monkeypatch):
+    data = DatasetSplit(dataset, "train")
+    assert all((np.asarray(data.bev[i]) > 0.5)[40:].any() for i in range(len(data)))  # targets beyond 5 m
+    runner = _FaintFarRunner(data, data.meta.grid, halo=0.25)
+    runner.far = 0.3
+    monkeypatch.setattr(threshold_module, "load_runner", lambda *a, **k: runner)
+    result = tune_threshold("unused.onnx", dataset, frames=len(data), candidates=(0.4, 0.55))
+    assert runner.calls == len(data)  # one prediction per frame serves both tables
+    peaks = {row["threshold"]: row for row in result["peak_table"]}
+    assert min(peaks) == 0.0 and max(peaks) < result["threshold"]  # off, and candidates below the threshold
+    assert 0.0 < result["peak_threshold"] < 0.3  # the faint plateau's cells are their neighbourhoods' maxima
+    assert result["peak_chamfer_m"] < peaks[0.0]["chamfer_m"] and result["peak_f_score"] > peaks[0.0]["f_score"]
+    # The mean of K samples gets no peak threshold.
+    runner.calls = 0
+    assert "peak_threshold" not in tune_threshold("unused.onnx", dataset, frames=len(data), num_samples=4)

@@ -44,6 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--copy-topics", nargs="*", default=[], help="input topics to copy into the output bag unchanged"
     )
     parser.add_argument("--threshold", type=float, help="BEV probability threshold (default: the model's)")
+    parser.add_argument(
+        "--peak-threshold",
+        type=float,
+        help="faint local maxima above it are points too; 0: off (default: the model's)",
+    )
     parser.add_argument("--num-steps", type=int, default=1)
     parser.add_argument("--num-samples", type=int, default=1)
     parser.add_argument("--history-frames", type=int, default=1, help="average predictions over N frames")

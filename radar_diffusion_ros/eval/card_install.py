@@ -222,6 +222,7 @@ def _facts_lines(settings: ModelCardSettings, inputs: _Inputs, multi_names: list
         f"| input / output | RAH [1, {md.history_frames}, 128, 128] in [0, 1] (RAHBuilder defaults) / BEV probability "
         "[1, 1, 128, 128]; grid 0-16 m, -90..90 deg |",
         f"| point threshold | {md.threshold:.3f} ({_threshold_source(recipe)}; the paper uses 64/255 = 0.251) |",
+        f"| peak threshold | {_peak_text(md.peak_threshold)} |",
         *(
             f"| point threshold, {name[len('CD (1 step, ') : -1]} samples | {t['threshold']:.3f} ({t['source']}) |"
             for name, t in inputs.report.get("thresholds", {}).items()
@@ -268,6 +269,15 @@ def carried_cfar_tuning(cfar: dict, previous: dict) -> dict:
         f"whose grid search chose these parameters; this evaluation was {cfar.get('tuning')}"
     )
     return {**cfar, "tuning": {**old["tuning"], "carried_over": note}}
+
+
+def _peak_text(peak_threshold: float) -> str:
+    if not peak_threshold:
+        return "off (only pixels above the point threshold are points)"
+    return (
+        f"{peak_threshold:.3f}: a pixel that is the maximum of its 5 x 5 neighbours and above it is a point too "
+        "(one-step model; tuned after the point threshold, by the same rule; docs/outdoor.md, section 9)"
+    )
 
 
 def _threshold_source(recipe: dict) -> str:

@@ -19,6 +19,7 @@ import numpy as np
 from ..data.dataset import DatasetSplit
 from ..grid import PolarGrid
 from ..metrics import FrameMetrics, MetricsSummary, frame_metrics, summarize
+from ..occupancy import occupied_cells
 
 # Table I of the paper (ColoRadar): scene -> method -> (CD, HD, F-score).
 PAPER_TABLE_I: dict[str, dict[str, tuple[float, float, float]]] = {
@@ -161,14 +162,26 @@ class ModelMethod:
     """An ONNX model through the runner: the consistency model (1..N steps) or the EDM teacher (Heun N).
 
     ``num_samples = K`` thresholds the mean of K noise seeds (the node's ``num_samples`` parameter).
+    ``peak_threshold`` (occupancy.py): None takes the model's for one sample, none for the mean of K.
     """
 
-    def __init__(self, runner, name: str, num_steps: int = 1, threshold: float | None = None, num_samples: int = 1):
+    def __init__(
+        self,
+        runner,
+        name: str,
+        num_steps: int = 1,
+        threshold: float | None = None,
+        num_samples: int = 1,
+        peak_threshold: float | None = None,
+    ):
         self.runner = runner
         self.name = name
         self.num_steps = num_steps
         self.num_samples = num_samples
         self.threshold = float(runner.metadata.threshold if threshold is None else threshold)
+        if peak_threshold is None:
+            peak_threshold = getattr(runner.metadata, "peak_threshold", 0.0) if num_samples == 1 else 0.0
+        self.peak_threshold = float(peak_threshold)
 
     def needs_adc(self) -> bool:
         return False
@@ -178,8 +191,12 @@ class ModelMethod:
         return self.runner.predict(rah, num_steps=self.num_steps, num_samples=self.num_samples).probability
 
     def points(self, split: DatasetSplit, index: int) -> np.ndarray:
-        probability = self.probability(split, index)
-        return split.meta.grid.image_to_points(probability, self.threshold)[:, :2]
+        return self.points_from(split.meta.grid, self.probability(split, index))
+
+    def points_from(self, grid: PolarGrid, probability: np.ndarray) -> np.ndarray:
+        """The ``(N, 2)`` points of a predicted BEV: its occupied cells' centres."""
+        mask = occupied_cells(probability, self.threshold, self.peak_threshold)
+        return grid.mask_to_points(mask, probability)[:, :2]
 
 
 @dataclass

@@ -25,7 +25,7 @@ from ..radar.adc import samples_to_cube
 from ..radar.cfar import OSCFARDetector, OSCFARParams
 from ..radar.rah import RAHParams
 from ..sim.sources import SimulationPlan, sequence_simulator, simulate_frame
-from .evaluate import ground_truth_points
+from .evaluate import ModelMethod, ground_truth_points
 
 
 def choose_frames(meta, per_scene: int = 6, frame_step: int = 20) -> list[dict]:
@@ -176,12 +176,13 @@ def evaluate_rows(
         metrics["OS-CFAR"].append(frame_metrics(detector.detect(cube)[:, :2], truth))
         history = np.asarray(rah, dtype=np.float32)[None]
         probability = model_runner.predict(history, num_steps=1).probability
-        points = grid.image_to_points(probability, model_runner.metadata.threshold)
-        metrics["CD (1 step)"].append(frame_metrics(points[:, :2], truth))
+        metrics["CD (1 step)"].append(
+            frame_metrics(ModelMethod(model_runner, "").points_from(grid, probability), truth)
+        )
         if teacher_runner is not None:
             probability = teacher_runner.predict(history, num_steps=teacher_steps).probability
-            points = grid.image_to_points(probability, teacher_runner.metadata.threshold)
-            metrics[teacher_name].append(frame_metrics(points[:, :2], truth))
+            points = ModelMethod(teacher_runner, "", num_steps=teacher_steps).points_from(grid, probability)
+            metrics[teacher_name].append(frame_metrics(points, truth))
     return {name: summarize(values).to_dict() for name, values in metrics.items()}
 
 

@@ -75,7 +75,7 @@ def save_worst_frames_figure(
                 title = f"{column}\nCD {m.chamfer_m:.2f} (hall. {m.hallucination_m:.2f} / miss {m.miss_m:.2f})"
                 if isinstance(method, ModelMethod):  # a new noise draw: its points may differ from the scored ones
                     image = method.probability(split, index)
-                    points = grid.image_to_points(image, method.threshold)[:, :2]
+                    points = method.points_from(grid, image)
                 else:
                     image, points = None, method.points(split, index)
                 bev_panel(ax, grid, title, image=image, clouds=[lidar, (points, "pred", "tab:red", 3)])

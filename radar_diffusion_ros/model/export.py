@@ -171,10 +171,12 @@ def export_checkpoint(
     threshold: float | None = None,
     opset: int = DEFAULT_OPSET,
     sample_thresholds: dict[int, float] | None = None,
+    peak_threshold: float = 0.0,
 ) -> dict:
     """Export a training checkpoint (EDM teacher or consistency model) to ONNX; returns the metadata.
 
     ``sample_thresholds``: K -> the threshold tuned for the mean of K samples (``num_samples = K``).
+    ``peak_threshold``: faint local maxima above it are points too (occupancy.py); 0: off.
     Paths are stored by name only, so the model names no folder of the training machine.
     """
     checkpoint = load_checkpoint(checkpoint_path)
@@ -220,6 +222,10 @@ def export_checkpoint(
         if not 0.0 < threshold < 1.0:
             raise ExportError(f"threshold must be in (0, 1), got {threshold}")
         extra["threshold"] = float(threshold)
+    if peak_threshold:
+        if not 0.0 < peak_threshold < extra.get("threshold", sampling.DEFAULT_THRESHOLD):
+            raise ExportError(f"peak_threshold must be in (0, threshold), got {peak_threshold}")
+        extra["peak_threshold"] = float(peak_threshold)
     if sample_thresholds:
         if not all(int(k) > 1 and 0.0 < float(t) < 1.0 for k, t in sample_thresholds.items()):
             raise ExportError(f"sample thresholds must map K > 1 to (0, 1), got {sample_thresholds}")

@@ -202,11 +202,17 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print, per_step: dict 
             cd_path,
             threshold=tuning["consistency"]["threshold"],
             sample_thresholds={k: tuning[f"consistency_mean_of_{k}"]["threshold"]},
+            peak_threshold=tuning["consistency"].get("peak_threshold", 0.0),
         )
         tuning["edm"] = tune_threshold(
             edm_path, recipe.dataset, frames=min(24, recipe.threshold_frames), threads=threads
         )
-        edm_meta = export_checkpoint(teacher_ckpt, edm_path, threshold=tuning["edm"]["threshold"])
+        edm_meta = export_checkpoint(
+            teacher_ckpt,
+            edm_path,
+            threshold=tuning["edm"]["threshold"],
+            peak_threshold=tuning["edm"].get("peak_threshold", 0.0),
+        )
     summary = {
         "recipe": asdict(recipe),
         "dataset": {k: identity[k] for k in ("path", "sha256", "frames")},
@@ -216,11 +222,13 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print, per_step: dict 
             "edm": {
                 "path": str(edm_path),
                 "threshold": edm_meta["threshold"],
+                "peak_threshold": edm_meta.get("peak_threshold", 0.0),
                 "parity": edm_meta["parity_max_abs_error"],
             },
             "consistency": {
                 "path": str(cd_path),
                 "threshold": cd_meta["threshold"],
+                "peak_threshold": cd_meta.get("peak_threshold", 0.0),
                 "parity": cd_meta["parity_max_abs_error"],
             },
         },

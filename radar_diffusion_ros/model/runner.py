@@ -57,6 +57,8 @@ class ModelMetadata:
     # the setting existed.
     array_orientation: str | None = None
     sample_thresholds: dict = field(default_factory=dict)  # "K" -> threshold tuned for the mean of K samples
+    # Faint local maxima above it are points too (occupancy.py), tuned for one sample; 0: off.
+    peak_threshold: float = 0.0
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     def to_dict(self) -> dict:
@@ -108,6 +110,7 @@ class ModelMetadata:
                     ArrayOrientation.parse(values["array_orientation"]).name if "array_orientation" in values else None
                 ),
                 sample_thresholds={str(int(k)): float(t) for k, t in dict(values.get("sample_thresholds", {})).items()},
+                peak_threshold=float(values.get("peak_threshold", 0.0)),
                 raw=values,
             )
         except (GridError, TypeError, ValueError) as exc:
@@ -122,6 +125,10 @@ class ModelMetadata:
             )
         if not 0.0 < metadata.threshold < 1.0:
             raise ModelError(f"{source}: metadata threshold {metadata.threshold} is not in (0, 1)")
+        if not 0.0 <= metadata.peak_threshold < metadata.threshold:
+            raise ModelError(
+                f"{source}: metadata peak_threshold {metadata.peak_threshold} is not in [0, threshold {metadata.threshold})"
+            )
         bad = {k: t for k, t in metadata.sample_thresholds.items() if int(k) < 2 or not 0.0 < t < 1.0}
         if bad:
             raise ModelError(f"{source}: metadata sample_thresholds {bad} are not K >= 2 -> (0, 1)")

@@ -1,12 +1,13 @@
 """Choose the BEV point threshold of an exported model on training frames, for F-score and Chamfer.
 
 Tuning uses the training split (never the test split the model is evaluated on). Ground truth is
-the frame's stored LiDAR points, or the BEV target's pixel centres when a dataset stores none.
+what `evaluate` scores against: the BEV target's occupied pixel centres.
 The paper's F-score changes little over a wide band of thresholds while Chamfer does not (a high
 threshold drops the faint returns of thin, isolated objects), so the rule weighs both the way the
 targets are stated, as ratios: the highest mean F-score / mean Chamfer among the thresholds whose
 mean F-score is within ``F_TOLERANCE`` of the best. The mean of K samples (``num_samples = K``) is smoother than one
-sample, so it gets its own threshold, tuned the same way.
+sample, so it gets its own threshold, tuned the same way. For one sample, the peak threshold of
+occupancy.py is then tuned by the same rule at the chosen threshold (0 among the candidates: off).
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ import numpy as np
 
 from ..data.dataset import DatasetSplit
 from ..metrics import frame_metrics
+from ..occupancy import occupied_cells
 from .runner import load_runner
 
 CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.91, 0.05))
+PEAK_CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.91, 0.05))
 F_TOLERANCE = 0.05  # relative: a threshold qualifies with a mean F-score >= (1 - 0.05) x the best
 RULE = f"highest F-score / Chamfer among thresholds with F-score >= {1 - F_TOLERANCE:.2f} x the best"
 
@@ -65,6 +68,21 @@ def choose_threshold(candidates, f_scores: np.ndarray, chamfers_m: np.ndarray, f
     return table, {**best, "chamfer_frames": int(compared.sum())}
 
 
+def _above(probability: np.ndarray, threshold: float) -> np.ndarray:
+    return probability > threshold
+
+
+def _score(grid, probabilities, truths, candidates, mask_of) -> tuple[np.ndarray, np.ndarray]:
+    """F-scores and Chamfer distances (frames x candidates) of the points ``mask_of(probability, candidate)`` selects."""
+    scores = np.full((len(probabilities), len(candidates)), np.nan)
+    chamfers = np.full_like(scores, np.nan)
+    for row, (probability, truth) in enumerate(zip(probabilities, truths)):
+        for column, candidate in enumerate(candidates):
+            m = frame_metrics(grid.mask_to_points(mask_of(probability, candidate), probability)[:, :2], truth)
+            scores[row, column], chamfers[row, column] = m.f_score, m.chamfer_m
+    return scores, chamfers
+
+
 def tune_threshold(
     model_path,
     dataset_root,
@@ -75,27 +93,42 @@ def tune_threshold(
     candidates=CANDIDATES,
     num_samples: int = 1,
     providers=("CPUExecutionProvider",),
+    tune_peaks: bool = True,
 ) -> dict:
-    """``{"threshold", "f_score", "chamfer_m", "frames", "num_samples", "rule", "table"}`` by ``choose_threshold``."""
+    """``{"threshold", "f_score", "chamfer_m", "frames", "num_samples", "rule", "table"}`` by ``choose_threshold``.
+
+    For one sample and ``tune_peaks``, also ``"peak_threshold"`` (0: off), its F-score and Chamfer, and
+    ``"peak_table"``: the candidates' means at the chosen threshold.
+    """
     runner = load_runner(model_path, threads=threads, seed=seed, providers=providers)
     data = DatasetSplit(dataset_root, "train")
     grid = runner.metadata.grid
     picks = np.unique(np.linspace(0, len(data) - 1, min(frames, len(data))).astype(int))
     steps = num_steps or runner.metadata.default_steps
-    scores = np.full((len(picks), len(candidates)), np.nan)
-    chamfers = np.full((len(picks), len(candidates)), np.nan)
-    for row, index in enumerate(picks):
+    probabilities, truths = [], []
+    for index in picks:
         rah = data.rah_history(int(index), runner.metadata.history_frames)
-        probability = runner.predict(rah, num_steps=steps, num_samples=num_samples).probability
-        truth = data.lidar(int(index))
-        if len(truth) == 0:
-            truth = grid.image_to_points(np.asarray(data.bev[int(index)], np.float32), 0.5)
-        for column, t in enumerate(candidates):
-            m = frame_metrics(grid.image_to_points(probability, t), truth)
-            scores[row, column], chamfers[row, column] = m.f_score, m.chamfer_m
-    table, best = choose_threshold(candidates, scores, chamfers)
+        probabilities.append(runner.predict(rah, num_steps=steps, num_samples=num_samples).probability)
+        truths.append(grid.image_to_points(np.asarray(data.bev[int(index)], np.float32), 0.5)[:, :2])
+
+    table, best = choose_threshold(candidates, *_score(grid, probabilities, truths, candidates, _above))
+    peaks = {}
+    if tune_peaks and num_samples == 1:
+        t = best["threshold"]
+        peak_candidates = (0.0, *(p for p in PEAK_CANDIDATES if p < t))
+        peak_table, peak = choose_threshold(
+            peak_candidates,
+            *_score(grid, probabilities, truths, peak_candidates, lambda p, c: occupied_cells(p, t, c)),
+        )
+        peaks = {
+            "peak_threshold": peak["threshold"],
+            "peak_f_score": peak["f_score"],
+            "peak_chamfer_m": peak["chamfer_m"],
+            "peak_table": peak_table,
+        }
     return {
         **best,
+        **peaks,
         "frames": int(len(picks)),
         "num_steps": steps,
         "num_samples": num_samples,

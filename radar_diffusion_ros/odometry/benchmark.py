@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..data.coloradar import LidarMessage, PoseMessage, RadarMessage
+from ..occupancy import occupied_cells
 from ..pipeline import PipelineSettings, RadarPipeline
 from ..radar.cfar import OSCFARParams
 from ..radar.config import RadarConfig
@@ -89,7 +90,10 @@ def _pipeline(runner, sequence: Sequence, msg: RadarMessage, options: BenchmarkO
         coupling = None
     pipeline = RadarPipeline(runner, RadarConfig(msg.waveform, config.antenna, coupling, config.orientation))
     threshold = runner.metadata.threshold if options.threshold is None else options.threshold
-    pipeline.update_settings(PipelineSettings(threshold=threshold, point_placement=options.point_placement))
+    peak_threshold = runner.metadata.peak_threshold
+    pipeline.update_settings(
+        PipelineSettings(threshold=threshold, peak_threshold=peak_threshold, point_placement=options.point_placement)
+    )
     if options.cfar_params is not None:
         pipeline.cfar.params = options.cfar_params
     return pipeline
@@ -116,7 +120,8 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
             clouds = {"dense": output.points}
             for name in names:
                 if name.startswith("dense_"):
-                    mask = output.bev > pipeline.settings.threshold
+                    settings = pipeline.settings
+                    mask = occupied_cells(output.bev, settings.threshold, settings.peak_threshold)
                     clouds[name] = place_points(pipeline.grid, mask, output.bev, output.bev, name.split("_", 1)[1])
             if "cfar" in names:
                 clouds["cfar"] = pipeline.cfar_points(output.cube)

@@ -122,7 +122,8 @@ class RadarDiffusionNode(Node):
         except (RAHParamsError, RadarConfigError, PipelineSettingsError) as exc:
             raise StartupError(f"model {self.runner.model_path} does not fit the radar configuration: {exc}") from None
         self.grid = self.pipeline.grid
-        dynamic = node_dynamic_parameters(self.runner.metadata.threshold, self.grid.max_range_m)
+        metadata = self.runner.metadata
+        dynamic = node_dynamic_parameters(metadata.threshold, self.grid.max_range_m, metadata.peak_threshold)
         self._dynamic = dynamic.declare(self, cross_check=self._check_settings).as_dict()
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.pipeline.update_settings(self._settings_from(self._dynamic))
@@ -201,6 +202,7 @@ class RadarDiffusionNode(Node):
         return replace(
             self.pipeline.settings,
             threshold=float(values["threshold"]),
+            peak_threshold=float(values["peak_threshold"]),
             num_steps=int(values["num_steps"]),
             num_samples=int(values["num_samples"]),
             max_range_m=float(values["max_range_m"]),
@@ -344,7 +346,11 @@ def usage() -> str:
         "Dense 2-D point clouds (and a LaserScan) from raw TI mmWave radar frames with a one-step consistency model.",
         topics,
         [NODE_PARAMETERS, node_dynamic_parameters(0.5, 16.0)],
-        defaults={"threshold": "the model's (its metadata)", "max_range_m": "the model grid's range (16)"},
+        defaults={
+            "threshold": "the model's (its metadata)",
+            "peak_threshold": "the model's (its metadata; 0 when it has none)",
+            "max_range_m": "the model grid's range (16)",
+        },
     )
 
 

@@ -116,6 +116,7 @@ NODE_PARAMETERS = ParameterTable(
 
 NODE_DYNAMIC = (
     "threshold",
+    "peak_threshold",
     "num_steps",
     "num_samples",
     "max_range_m",
@@ -127,7 +128,7 @@ NODE_DYNAMIC = (
 )
 
 
-def node_dynamic_parameters(threshold: float, max_range_m: float) -> ParameterTable:
+def node_dynamic_parameters(threshold: float, max_range_m: float, peak_threshold: float = 0.0) -> ParameterTable:
     """The run-time tunables; their defaults and limits come from the loaded model."""
     return ParameterTable(
         [
@@ -135,6 +136,14 @@ def node_dynamic_parameters(threshold: float, max_range_m: float) -> ParameterTa
                 "threshold",
                 float(threshold),
                 "BEV probability above which a pixel becomes a point",
+                read_only=False,
+                range=(0.0, 0.999),
+            ),
+            Spec(
+                "peak_threshold",
+                float(peak_threshold),
+                "a pixel that is the maximum of its 5 x 5 neighbours and above this is a point too (thin, faint "
+                "objects such as poles); 0 or >= threshold: off",
                 read_only=False,
                 range=(0.0, 0.999),
             ),
