@@ -162,7 +162,13 @@ def _evaluate(settings: EvaluationSettings, dataset: Path, log) -> dict[str, Pat
     methods.append(ModelMethod(model, ONE_STEP, num_steps=1))
     compared_names = [f"{ONE_STEP} on {runner.provider_spec}" for runner in compared]
     methods += [ModelMethod(r, name, num_steps=1) for r, name in zip(compared, compared_names)]
-    extra["thresholds"] = {ONE_STEP: {"threshold": model.metadata.threshold, "source": "model metadata"}}
+    extra["thresholds"] = {
+        ONE_STEP: {
+            "threshold": model.metadata.threshold,
+            "peak_threshold": model.metadata.peak_threshold,
+            "source": "model metadata",
+        }
+    }
     if settings.num_samples > 1:
         methods.append(_k_sample_method(settings, model, dataset, extra, log))
     frames = _frames(settings, split, methods, dataset)

@@ -234,9 +234,11 @@ def benchmark_and_report(sequences, runner, options, source: str, out: Path, pro
     results = run_benchmark(sequences, runner, options, progress=progress)
     elapsed = time.perf_counter() - started
     threshold = options.threshold or runner.metadata.threshold
+    peaks = runner.metadata.peak_threshold
     header = (
         f"# radar-diffusion odometry\n\nSource: {source}. Model {runner.model_path.name} (sha256 "
-        f"{runner.model_sha256[:12]}), threshold {threshold:g}, dense points at "
+        f"{runner.model_sha256[:12]}), threshold {threshold:g}{f' (and peaks above {peaks:g})' if peaks else ''}, "
+        "dense points at "
         f"{options.point_placement}; OS-CFAR {'given' if cfar else 'as the node publishes it'}; odometry "
         f"{odometry.backend} ({odometry.method if odometry.backend == 'small_gicp' else 'KISS-ICP'}), "
         f"frame-to-map, SE(2), in the radar frame with the rig's extrinsics, the base's pose in the odometry frame. "

@@ -220,7 +220,10 @@ def _step_and_sample_rows(runner, config, frames, count: int, publish) -> dict:
     variants.append(("default model, K = 4 samples in one batch", {"num_samples": 4}))
     for name, change in variants:
         pipeline = RadarPipeline(runner, config)
-        pipeline.update_settings(PipelineSettings(threshold=runner.metadata.threshold, **change))
+        meta = runner.metadata
+        pipeline.update_settings(
+            PipelineSettings(threshold=meta.threshold, peak_threshold=meta.peak_threshold, **change)
+        )
         rows[name] = time_pipeline(pipeline, frames, max(10, count // 4), publish)
     return rows
 
