@@ -20,7 +20,7 @@ from ..occupancy import occupied_cells
 from .runner import load_runner
 
 CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.91, 0.05))
-PEAK_CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.91, 0.05))
+PEAK_CANDIDATES = CANDIDATES  # those below the chosen threshold, and 0 (off)
 F_TOLERANCE = 0.05  # relative: a threshold qualifies with a mean F-score >= (1 - 0.05) x the best
 RULE = f"highest F-score / Chamfer among thresholds with F-score >= {1 - F_TOLERANCE:.2f} x the best"
 
