@@ -389,6 +389,9 @@ def test_scan_on_radar_scan_matches_the_cloud_with_its_header(running, sequence)
         nearest = np.min(np.hypot(points[:, 0], points[:, 1]))
         assert abs(nearest - np.min(ranges[finite])) <= grid.range_resolution_m + 1e-6
     threshold = node.node.get_parameter("threshold").value
+    peak_threshold = node.node.get_parameter("peak_threshold").value
+    # A beam's nearest cell is above the threshold, or a faint peak above the peak threshold (occupancy.py).
+    lowest = peak_threshold if 0 < peak_threshold < threshold else threshold
     by_stamp = {(c.header.stamp.sec, c.header.stamp.nanosec): c for c in clouds}
     for scan in scans[-3:]:
         cloud = by_stamp[(scan.header.stamp.sec, scan.header.stamp.nanosec)]
@@ -412,7 +415,7 @@ def test_scan_on_radar_scan_matches_the_cloud_with_its_header(running, sequence)
         # inf for beams without an occupied cell is checked on an empty scene in test_scan.py.
         assert np.isfinite(ranges).sum() > 10
         hit = np.isfinite(ranges)
-        assert np.all(intensities[hit] > threshold) and np.all(intensities[hit] <= 1) and np.all(intensities[~hit] == 0)
+        assert np.all(intensities[hit] > lowest) and np.all(intensities[hit] <= 1) and np.all(intensities[~hit] == 0)
     # Time between scans: the frames came at 3 Hz.
     assert [s.scan_time for s in scans[-2:]] == pytest.approx([1 / 3, 1 / 3], abs=0.05)
     (result,) = set_parameters(client, publish_scan=False)
