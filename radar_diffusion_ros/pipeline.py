@@ -74,6 +74,7 @@ class PipelineOutput:
     timings_s: dict[str, float] = field(default_factory=dict)
     cube: np.ndarray | None = None  # the decoded frame, e.g. for the OS-CFAR baseline
     settings: PipelineSettings | None = None  # the settings this frame was processed with
+    occupied: np.ndarray | None = None  # the cells the points came from (bool [H, W]), reused by the scan
     frame_interval_s: float | None = None  # stamp difference to the previous frame processed (None: first, or a gap)
 
 
@@ -178,7 +179,7 @@ class RadarPipeline:
             self.model_input(rah), num_steps=settings.num_steps, num_samples=settings.num_samples
         )
         t2 = time.perf_counter()
-        points, bev = self.points_from_prediction(prediction, settings)
+        points, bev, occupied = self._points(prediction, settings)
         t3 = time.perf_counter()
         timings.update(rah=t1 - t0, inference=t2 - t1, points=t3 - t2)
         interval_s = stamp_s - self._last_stamp_s if self._last_stamp_s is not None and stamp_s > 0 else None
@@ -187,6 +188,7 @@ class RadarPipeline:
             points=points,
             rah=rah,
             bev=bev,
+            occupied=occupied,
             stamp_s=stamp_s,
             frame_id=frame_id,
             timings_s=timings,
@@ -205,7 +207,13 @@ class RadarPipeline:
         settings = output.settings or self.settings
         scan_time_s = output.frame_interval_s or self.waveform.frame_period_s or 0.0
         return scan_from_bev(
-            self.grid, output.bev, settings.threshold, settings.max_range_m, scan_time_s, settings.peak_threshold
+            self.grid,
+            output.bev,
+            settings.threshold,
+            settings.max_range_m,
+            scan_time_s,
+            settings.peak_threshold,
+            occupied=output.occupied,
         )
 
     def cfar_points(self, cube: np.ndarray) -> np.ndarray:
@@ -215,7 +223,11 @@ class RadarPipeline:
     def points_from_prediction(
         self, prediction, settings: PipelineSettings | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        settings = settings or self.settings
+        """``(points, probability image)`` of a prediction with ``settings`` (default: the pipeline's)."""
+        points, probability, _ = self._points(prediction, settings or self.settings)
+        return points, probability
+
+    def _points(self, prediction, settings: PipelineSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         probability = np.asarray(prediction.probability, dtype=np.float32)
         confidence = probability if settings.num_samples == 1 else np.asarray(prediction.agreement, dtype=np.float32)
         self._bev_history.append(np.stack([probability, confidence]))
@@ -225,4 +237,5 @@ class RadarPipeline:
         mask = occupied_cells(probability, settings.threshold, settings.peak_threshold)
         if math.isfinite(settings.max_range_m) and settings.max_range_m < self.grid.max_range_m:
             mask[self.grid.range_centers_m() > settings.max_range_m] = False
-        return place_points(self.grid, mask, confidence, probability, settings.point_placement), probability
+        points = place_points(self.grid, mask, confidence, probability, settings.point_placement)
+        return points, probability, mask

@@ -42,17 +42,23 @@ def scan_from_bev(
     max_range_m: float = math.inf,
     scan_time_s: float = 0.0,
     peak_threshold: float = 0.0,
+    occupied: np.ndarray | None = None,
 ) -> Scan:
     """Nearest occupied cell along each azimuth column, as a :class:`Scan`.
 
-    Occupied as in the cloud: ``probability > threshold``, or a peak above ``peak_threshold`` (occupancy.py).
+    Occupied as in the cloud: ``probability > threshold``, or a peak above ``peak_threshold`` (occupancy.py);
+    ``occupied`` is that mask when the caller has it already (the pipeline's, from the cloud).
     """
     probability = np.asarray(probability, dtype=np.float32)
     if probability.shape != grid.shape:
         raise GridError(f"image shape {probability.shape} does not match the grid {grid.shape}")
     range_max_m = min(float(max_range_m), grid.max_range_m)
     centres_m = grid.range_centers_m()
-    occupied = occupied_cells(probability, threshold, peak_threshold) & (centres_m <= range_max_m)[:, None]
+    if occupied is None:
+        occupied = occupied_cells(probability, threshold, peak_threshold)
+    elif occupied.shape != grid.shape:
+        raise GridError(f"occupancy mask shape {occupied.shape} does not match the grid {grid.shape}")
+    occupied = occupied & (centres_m <= range_max_m)[:, None]
     hit = occupied.any(axis=0)
     nearest = occupied.argmax(axis=0)  # first True along range; 0 where there is none (masked by hit)
     columns = np.arange(grid.num_azimuth_bins)

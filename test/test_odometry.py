@@ -149,6 +149,16 @@ def test_scores_of_perfect_offset_and_scaled_trajectories():
     assert clipped.scored_frames == 60 and clipped.frames == 61
 
 
+def test_an_estimate_that_never_moves_is_scored_unaligned():
+    """All registrations failed: the estimate stays at the origin and cannot be Umeyama-aligned."""
+    stamps = 0.1 * np.arange(40)
+    truth = [se2_from(0.1 * k, 0.0, 0.0) for k in range(40)]
+    score = score_trajectory(stamps, [np.eye(4)] * 40, [FAILED] * 40, ground_truth_of(truth, stamps))
+    expected = math.sqrt(np.mean((0.1 * np.arange(40)) ** 2))  # the distance from the origin, unaligned
+    assert score.ate_se2_m == pytest.approx(expected, rel=1e-6) and score.ate_se3_m == pytest.approx(expected, rel=1e-6)
+    assert score.rpe_trans_m_per_m == pytest.approx(1.0, abs=0.01) and score.failed_share == 1.0
+
+
 def test_tum_files_round_trip(tmp_path):
     poses = [se2_from(0.1 * k, 0.02 * k, 0.01 * k) for k in range(5)]
     stamps = 1_600_000_000.0 + 0.1 * np.arange(5)
@@ -171,9 +181,9 @@ def test_report_writes_the_tables_figure_and_tum_files_per_sequence_and_scene_ki
     stamps = 10.0 + 0.1 * np.arange(30)
     origin = np.linalg.inv(truth[0])
 
-    def result(name: str, scene: str, dense_scale: float) -> SequenceResult:
+    def result(name: str, scene: str, dense_scale: float, lidar_scale: float = 0.98) -> SequenceResult:
         tracks = {}
-        for key, scale in (("dense", dense_scale), ("cfar", 0.6), ("lidar", 0.98)):
+        for key, scale in (("dense", dense_scale), ("cfar", 0.6), ("lidar", lidar_scale)):
             track = Track()
             for t, pose in zip(stamps, truth):
                 step = origin @ pose
@@ -213,6 +223,14 @@ def test_report_writes_the_tables_figure_and_tum_files_per_sequence_and_scene_ki
     assert lab["lidar"]["ratio"] == pytest.approx(5.0, abs=0.5) and not lab["lidar"]["met"]
     text = (tmp_path / "many" / "odometry.md").read_text()
     assert "Per scene kind" in text and "- lab: dense" in text and "NOT met" in text
+    assert "registrable" not in record["per_scene"]  # the LiDAR registers everywhere
+    # A one-sided scene where not even the LiDAR follows the rig (30 % of the path: RPE 0.7 m/m).
+    write_report([*several, result("sim_side_wall_run11", "side_wall", 0.2, 0.3)], tmp_path / "four", "# h", {})
+    record = json.loads((tmp_path / "four" / "odometry.json").read_text())
+    assert record["per_scene"]["registrable"]["dense"]["sequences"] == 3
+    assert record["per_scene"]["all"]["dense"]["sequences"] == 4
+    assert record["per_scene"]["registrable"]["lidar"]["rpe_trans_m_per_m"] == pytest.approx(0.02, abs=0.005)
+    assert "registrable: the sequences whose LiDAR band registers" in (tmp_path / "four" / "odometry.md").read_text()
 
 
 @pytest.mark.slow

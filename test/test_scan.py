@@ -149,3 +149,21 @@ def test_empty_scene_gives_no_returns():
 def test_a_wrong_image_shape_is_refused():
     with pytest.raises(GridError, match="does not match the grid"):
         scan_from_bev(GRID, np.zeros((64, 128)), 0.5)
+    with pytest.raises(GridError, match="occupancy mask shape"):
+        scan_from_bev(GRID, np.zeros(GRID.shape), 0.5, occupied=np.zeros((64, 128), bool))
+
+
+def test_a_given_occupancy_mask_is_used_as_is():
+    """The pipeline hands the cloud's mask to the scan: the same beams as computing it again."""
+    from radar_diffusion_ros.occupancy import occupied_cells
+
+    probability = corridor_bev()
+    mask = occupied_cells(probability, 0.5, 0.25)
+    given = scan_from_bev(GRID, probability, 0.5, 8.0, peak_threshold=0.25, occupied=mask)
+    again = scan_from_bev(GRID, probability, 0.5, 8.0, peak_threshold=0.25)
+    np.testing.assert_array_equal(given.ranges_m, again.ranges_m)
+    np.testing.assert_array_equal(given.intensities, again.intensities)
+    only_first_column = np.zeros(GRID.shape, bool)
+    only_first_column[10, 0] = True
+    one = scan_from_bev(GRID, probability, 0.5, occupied=only_first_column)
+    assert np.isfinite(one.ranges_m).sum() == 1 and one.ranges_m[0] == pytest.approx(GRID.range_centers_m()[10])

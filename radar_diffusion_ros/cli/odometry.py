@@ -17,20 +17,21 @@ from ..model.providers import PROVIDERS_HELP
 from . import CliError
 from .options import add_array_orientation
 
-SHIPPED_MODEL_KINDS = "hallway,lab,classroom,mine,outdoor"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..odometry.benchmark import INPUTS
     from ..odometry.registration import BACKENDS, SMALL_GICP_METHODS, OdometryParams
+    from ..sim.scenes import SCENE_KINDS
     from ..subcell import POINT_PLACEMENTS
+
+    kinds = ",".join(SCENE_KINDS)  # the shipped model's dataset: every kind
 
     defaults = OdometryParams()
     parser.add_argument("recording", nargs="?", type=Path, help="bag, ROS 2 bag folder, export run or folder of runs")
     parser.add_argument("--out", type=Path, required=True, help="output folder (tables, TUM files, figure)")
     sim = parser.add_argument_group("simulated sequences (instead of RECORDING)")
     sim.add_argument("--simulate", action="store_true", help="simulate the plan's sequences on the fly")
-    sim.add_argument("--scenes", default=SHIPPED_MODEL_KINDS, help=f"scene kinds (default {SHIPPED_MODEL_KINDS})")
+    sim.add_argument("--scenes", default=kinds, help=f"scene kinds (default {kinds})")
     sim.add_argument("--sequences", type=int, default=14, help="sequences per kind in the plan (default 14)")
     sim.add_argument("--frames", type=int, default=100, help="radar frames per sequence (default 100)")
     sim.add_argument("--seed", type=int, default=0, help="the plan's master seed (default 0)")

@@ -19,7 +19,6 @@ from ..data.coloradar import LidarMessage, PoseMessage, RadarMessage
 from ..occupancy import occupied_cells
 from ..pipeline import PipelineSettings, RadarPipeline
 from ..radar.cfar import OSCFARParams
-from ..radar.config import RadarConfig
 from ..subcell import POINT_PLACEMENTS, place_points
 from .backends import make_odometry
 from .registration import OdometryParams
@@ -80,15 +79,7 @@ class SequenceResult:
 
 
 def _pipeline(runner, sequence: Sequence, msg: RadarMessage, options: BenchmarkOptions) -> RadarPipeline:
-    config = sequence.config
-    coupling = config.coupling
-    if coupling is not None and (coupling.num_tx, coupling.num_rx, coupling.num_doppler_bins) != (
-        msg.waveform.num_tx,
-        msg.waveform.num_rx,
-        msg.waveform.num_chirps_per_frame,
-    ):
-        coupling = None
-    pipeline = RadarPipeline(runner, RadarConfig(msg.waveform, config.antenna, coupling, config.orientation))
+    pipeline = RadarPipeline(runner, sequence.config.with_waveform(msg.waveform))
     threshold = runner.metadata.threshold if options.threshold is None else options.threshold
     peak_threshold = runner.metadata.peak_threshold
     pipeline.update_settings(

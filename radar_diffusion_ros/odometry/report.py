@@ -29,6 +29,10 @@ COLUMNS = (
 )
 TARGET_VS_CFAR = 0.5
 TARGET_VS_LIDAR = 1.5
+# Sequences whose LiDAR band registers at most this badly (RPE m/m) constrain planar registration;
+# one-sided scenes (a single wall, a few objects on one side) do not, even for the LiDAR.
+LIDAR_REGISTERS_M_PER_M = 0.5
+REGISTRABLE = "registrable"
 COLOURS = {
     "groundtruth": "black",
     "dense": "tab:red",
@@ -45,13 +49,20 @@ def _mean(values) -> float:
 
 
 def aggregate(results: list[SequenceResult]) -> dict[str, dict[str, dict[str, float]]]:
-    """``group -> input -> metric -> mean over the group's sequences``; groups: scene kinds and ``all``."""
+    """``group -> input -> metric -> mean over the group's sequences``.
+
+    Groups: the scene kinds, ``all``, and ``registrable``: the sequences whose LiDAR band's RPE is at
+    most ``LIDAR_REGISTERS_M_PER_M`` (given when the LiDAR ran and some sequence falls outside it).
+    """
     groups: dict[str, list[SequenceResult]] = {}
     for result in results:
         groups.setdefault(result.scene, []).append(result)
     groups = dict(sorted(groups.items()))
     if len(results) > 1:
         groups["all"] = results
+    registrable = [r for r in results if _lidar_registers(r)]
+    if any("lidar" in r.tracks for r in results) and 0 < len(registrable) < len(results):
+        groups[REGISTRABLE] = registrable
     out = {}
     for group, members in groups.items():
         inputs = list(dict.fromkeys(name for r in members for name in r.tracks))
@@ -64,6 +75,11 @@ def aggregate(results: list[SequenceResult]) -> dict[str, dict[str, dict[str, fl
             for name in inputs
         }
     return out
+
+
+def _lidar_registers(result: SequenceResult) -> bool:
+    score = result.scores.get("lidar")
+    return bool(score and math.isfinite(score.rpe_trans_m_per_m) and score.rpe_trans_m_per_m <= LIDAR_REGISTERS_M_PER_M)
 
 
 def targets(summary: dict[str, dict[str, dict[str, float]]]) -> list[dict]:
@@ -109,6 +125,13 @@ def markdown(results: list[SequenceResult], summary: dict, target_rows: list[dic
     for group, by_input in summary.items():
         for name, values in by_input.items():
             lines.append(_row(f"{group} ({values['sequences']})", name, values))
+    if REGISTRABLE in summary:
+        lines += [
+            "",
+            f"{REGISTRABLE}: the sequences whose LiDAR band registers (RPE <= {LIDAR_REGISTERS_M_PER_M:g} m/m); "
+            "in the others the scene does not constrain planar registration (e.g. one wall, a few objects on one "
+            "side), so not even the upper bound follows the rig.",
+        ]
     lines += ["", "Targets (RPE translation per metre):", ""]
     for t in target_rows:
         limit = f"<= {t['limit']:g} x {t['versus']}"

@@ -92,6 +92,19 @@ def _statistic(metric, data) -> float:
     return float(metric.get_statistic(metrics.StatisticsType.rmse))
 
 
+def _aligned(est, ref):
+    """``est`` after evo's Umeyama alignment to ``ref``; unaligned (both start at the odometry origin) when
+    the estimate does not move enough to align (e.g. every registration failed, or it stayed at one point)."""
+    from evo.core.geometry import GeometryException
+
+    aligned = copy.deepcopy(est)
+    try:
+        aligned.align(ref)
+    except GeometryException:
+        return copy.deepcopy(est)
+    return aligned
+
+
 def score_trajectory(stamps_s, poses, statuses, ground_truth: GroundTruth, origin_s: float | None = None):
     """Scores of one estimated trajectory (base in the odometry frame) against the ground truth."""
     from evo.core import metrics
@@ -109,13 +122,10 @@ def score_trajectory(stamps_s, poses, statuses, ground_truth: GroundTruth, origi
     kept = [p for p, k in zip(poses, keep) if k]
     est = evo_trajectory(stamps_s[keep], kept)
     ref = evo_trajectory(stamps_s[keep], reference_poses(ground_truth, stamps_s[keep], origin_s))
-    aligned3 = copy.deepcopy(est)
-    aligned3.align(ref)
-    ate_se3 = _statistic(metrics.APE(PoseRelation.translation_part), (ref, aligned3))
+    ate_se3 = _statistic(metrics.APE(PoseRelation.translation_part), (ref, _aligned(est, ref)))
     est.project(Plane.XY)
     ref.project(Plane.XY)
-    aligned2 = copy.deepcopy(est)
-    aligned2.align(ref)
+    aligned2 = _aligned(est, ref)
     ate_se2 = _statistic(metrics.APE(PoseRelation.translation_part), (ref, aligned2))
 
     def rpe(relation, delta, unit, all_pairs):
