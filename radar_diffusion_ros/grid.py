@@ -90,6 +90,11 @@ class PolarGrid:
         image[rows[inside], cols[inside]] = 1.0
         return image
 
+    def target_points(self, bev: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` x, y of the occupied cells (> 0.5) of a binary BEV target: the ground truth the
+        training, the threshold tuning and the evaluation compare predictions with."""
+        return self.image_to_points(np.asarray(bev, dtype=np.float32), 0.5)[:, :2]
+
     def image_to_points(self, image: np.ndarray, threshold: float) -> np.ndarray:
         """Pixels whose value exceeds ``threshold`` as an ``(N, 4)`` float32 array x, y, z, value.
 

@@ -176,3 +176,16 @@ def test_the_obstacle_band_drops_lawn_and_canopy_and_keeps_a_pole():
     assert BEVParams.from_dict(old_record) == BEVParams.paper()
     with pytest.raises(BEVError, match="min_height_above_floor_m"):
         BEVParams(min_height_above_floor_m=-1.0)
+
+
+def test_target_points_are_the_centres_of_the_occupied_cells():
+    """The ground truth every comparison uses: cell (i, j) of a BEV target at (range_i, azimuth_j), z dropped."""
+    bev = np.zeros(GRID.shape, np.uint8)
+    bev[40, 64] = 1
+    bev[10, 0] = 1
+    points = GRID.target_points(bev)
+    assert points.shape == (2, 2)
+    for i, j in ((10, 0), (40, 64)):
+        r, a = GRID.range_centers_m()[i], GRID.azimuth_centers_rad()[j]
+        assert np.any(np.all(np.isclose(points, [r * math.cos(a), r * math.sin(a)], atol=1e-5), axis=1))
+    assert GRID.target_points(np.zeros(GRID.shape)).shape == (0, 2)

@@ -135,7 +135,7 @@ def provider_parity(result: EvaluationResult, reference: str, others: list[str])
 
 
 def ground_truth_points(bev: np.ndarray, grid: PolarGrid) -> np.ndarray:
-    return grid.image_to_points(np.asarray(bev, dtype=np.float32), 0.5)[:, :2]
+    return grid.target_points(bev)
 
 
 class CFARMethod:

@@ -132,7 +132,7 @@ class _NoExtrinsicTruth:
         frame = int(self.split.frame[index])
         scan = int(np.argmin(np.abs(sim.lidar_times_s - sim.radar_times_s[frame])))
         bev, _ = self.builder(sim.lidar_scan(scan).points)
-        return self.split.meta.grid.image_to_points(bev, 0.5)[:, :2]
+        return self.split.meta.grid.target_points(bev)
 
 
 def pixel_auc(scores: np.ndarray, labels: np.ndarray) -> float:

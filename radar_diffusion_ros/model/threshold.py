@@ -109,7 +109,7 @@ def tune_threshold(
     for index in picks:
         rah = data.rah_history(int(index), runner.metadata.history_frames)
         probabilities.append(runner.predict(rah, num_steps=steps, num_samples=num_samples).probability)
-        truths.append(grid.image_to_points(np.asarray(data.bev[int(index)], np.float32), 0.5)[:, :2])
+        truths.append(grid.target_points(data.bev[int(index)]))
 
     table, best = choose_threshold(candidates, *_score(grid, probabilities, truths, candidates, _above))
     peaks = {}
