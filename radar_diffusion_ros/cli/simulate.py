@@ -63,14 +63,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def kind_counts(text: str | None) -> dict[str, int]:
     """``"outdoor=28,corner=4"`` -> ``{"outdoor": 28, "corner": 4}``; None or "" -> {}."""
-    counts = {}
-    for item in filter(None, (text or "").split(",")):
-        name, _, value = item.partition("=")
-        try:
-            counts[name.strip()] = int(value)
-        except ValueError:
-            raise CliError(f"--extra-train-sequences: expected KIND=N[,KIND=N...], got {item!r}") from None
-    return counts
+    from ..model.train_config import TrainingError, parse_kind_values
+
+    try:
+        return parse_kind_values(text, int, "--extra-train-sequences", "N") or {}
+    except TrainingError as exc:
+        raise CliError(str(exc)) from None
 
 
 def run(args: argparse.Namespace) -> int:

@@ -144,17 +144,24 @@ class TrainConfig:
         ]
 
 
-def parse_scene_weights(text: str | None) -> dict[str, float] | None:
-    """``"outdoor=3,mine=1.5"`` -> ``{"outdoor": 3.0, "mine": 1.5}``; None or "" -> None."""
+def parse_kind_values(
+    text: str | None, convert=float, what: str = "scene weights", value: str = "WEIGHT"
+) -> dict | None:
+    """``"outdoor=3,mine=1.5"`` -> ``{"outdoor": 3.0, "mine": 1.5}`` (values through ``convert``); None or "" -> None."""
     if not text:
         return None
-    weights = {}
+    values = {}
     for item in text.split(","):
-        name, sep, value = item.partition("=")
+        name, sep, text_value = item.partition("=")
         try:
             if not sep or not name.strip():
                 raise ValueError
-            weights[name.strip()] = float(value)
+            values[name.strip()] = convert(text_value)
         except ValueError:
-            raise TrainingError(f"scene weights: expected KIND=WEIGHT[,KIND=WEIGHT...], got {item!r}") from None
-    return weights
+            raise TrainingError(f"{what}: expected KIND={value}[,KIND={value}...], got {item!r}") from None
+    return values
+
+
+def parse_scene_weights(text: str | None) -> dict[str, float] | None:
+    """``"outdoor=3,mine=1.5"`` -> ``{"outdoor": 3.0, "mine": 1.5}``; None or "" -> None."""
+    return parse_kind_values(text, float, "scene weights")
