@@ -126,7 +126,10 @@ def test_cfar_params_take_a_json_string_or_a_file(dataset, tmp_path):
     file = tmp_path / "cfar.json"
     file.write_text(json.dumps(given))
     args = ["evaluate", "--dataset", str(dataset), "--model", str(model), "--no-teacher", "--quiet"]
-    for value, source in ((json.dumps(given), "given as JSON"), (str(file), f"given ({file})")):
+    for value, source in (
+        (json.dumps(given), "given as JSON"),
+        (str(file), "given (cfar.json)"),
+    ):  # the name, not the machine path
         out = tmp_path / f"report_{len(source)}"
         assert main([*args, "--num-samples", "1", "--cfar-params", value, "--out", str(out)]) == 0
         cfar = json.loads((out / "summary.json").read_text())["cfar"]

@@ -239,9 +239,10 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
 
     out = tmp_path / "odometry"
     args = ["odometry", "--simulate", "--scenes", "lab", "--sequences", "1", "--splits", "train", "--frames", "6"]
-    assert main([*args, "--out", str(out), "--quiet"]) == 0
+    assert main([*args, "--compare-placements", "--out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
     assert "sim_lab_run0 (lab) | dense |" in printed and "Per scene kind" in printed
+    assert "sim_lab_run0 (lab) | dense_centre |" in printed  # the same cells at their centres
     for name in (
         "odometry.md",
         "odometry.json",

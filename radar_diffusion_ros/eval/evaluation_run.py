@@ -91,7 +91,7 @@ def parse_cfar_params(text: str) -> tuple[OSCFARParams, str]:
             content = path.read_text()
         except OSError as exc:
             raise EvaluationError(f"--cfar-params: {path}: {exc.strerror or exc}") from None
-        source = f"given ({path})"
+        source = f"given ({path.name})"  # the file name: the record travels with the model, the path would not
     try:
         values = json.loads(content)
     except json.JSONDecodeError as exc:

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..data.coloradar import LidarMessage, PoseMessage, RadarMessage
-from ..occupancy import occupied_cells
 from ..pipeline import PipelineSettings, RadarPipeline
 from ..radar.cfar import OSCFARParams
 from ..subcell import POINT_PLACEMENTS, place_points
@@ -110,10 +109,9 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
             output = pipeline.process_samples(msg.samples, stamp_s, msg.frame_id)
             clouds = {"dense": output.points}
             for name in names:
-                if name.startswith("dense_"):
-                    settings = pipeline.settings
-                    mask = occupied_cells(output.bev, settings.threshold, settings.peak_threshold)
-                    clouds[name] = place_points(pipeline.grid, mask, output.bev, output.bev, name.split("_", 1)[1])
+                if name.startswith("dense_"):  # the same cells, the other placement
+                    placement = name.split("_", 1)[1]
+                    clouds[name] = place_points(pipeline.grid, output.occupied, output.bev, output.bev, placement)
             if "cfar" in names:
                 clouds["cfar"] = pipeline.cfar_points(output.cube)
             for name, points in clouds.items():
