@@ -255,7 +255,7 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
         assert (out / name).is_file(), name
     record = json.loads((out / "odometry.json").read_text())
     (sequence,) = record["sequences"]
-    assert set(sequence["scores"]) == {"dense", "cfar", "lidar"}
+    assert set(sequence["scores"]) == {"dense", "cfar", "lidar", "dense_centre"}
     assert record["model_sha256"] and record["odometry"]["backend"] == "small_gicp"
     assert len(read_tum(out / "dense.tum")[0]) == 6
     assert main(["odometry", "--out", str(out)]) == 2  # neither RECORDING nor --simulate
