@@ -105,6 +105,27 @@ def test_empty_clouds_fail_and_jumps_diverge_keeping_the_prediction():
         assert np.allclose(estimates[k].pose[:2, 3], (origin @ truth[k])[:2, 3], atol=0.08)
 
 
+def test_a_run_of_failed_frames_restarts_the_map_at_rest():
+    rng = np.random.default_rng(3)
+    truth = base_path(30)
+    clouds = radar_clouds(one_sided_world(rng), truth, rng)
+    for k in range(10, 16):
+        clouds[k] = np.zeros((0, 2))  # 0.6 s without a usable cloud
+    odometry = ScanOdometry(OdometryParams(reanchor_after_frames=3), BASE_TO_RADAR)
+    estimates = run(odometry, clouds)
+    assert [e.status for e in estimates[10:16]] == [FAILED] * 6 and odometry.reanchors == 2
+    # After the third failure the rig is taken as standing: no prediction carries it any further.
+    assert np.allclose(estimates[12].pose, estimates[13].pose) and np.allclose(estimates[12].velocity, 0.0)
+    assert [e.status for e in estimates[16:]] == [OK] * 14
+    origin = np.linalg.inv(truth[16])
+    for k in range(17, 30):  # the new map tracks the motion from where the gap left it
+        expected = origin @ truth[k]
+        got = np.linalg.inv(estimates[16].pose) @ estimates[k].pose
+        assert np.allclose(got[:2, 3], expected[:2, 3], atol=0.05), (k, got, expected)
+    with pytest.raises(OdometryError, match="reanchor_after_frames"):
+        OdometryParams(reanchor_after_frames=-1)
+
+
 def test_settings_are_validated():
     with pytest.raises(OdometryError, match="backend"):
         OdometryParams(backend="open3d")

@@ -52,6 +52,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--voxel-m", type=float, default=defaults.voxel_m, help="small_gicp downsampling")
     parser.add_argument("--max-correspondence-m", type=float, default=defaults.max_correspondence_m)
     parser.add_argument("--map-frames", type=int, default=defaults.map_frames, help="small_gicp's local map")
+    parser.add_argument(
+        "--reanchor-after-frames",
+        type=int,
+        default=defaults.reanchor_after_frames,
+        help=f"restart the map after this many failed/diverged frames in a row (0: never; default "
+        f"{defaults.reanchor_after_frames})",
+    )
     parser.add_argument("--extrude-m", type=float, default=defaults.extrude_m, help="PLANE_ICP / GICP: +-z copies")
     parser.add_argument("--kiss-voxel-m", type=float, default=defaults.kiss_voxel_m, help="KISS-ICP's map voxel")
     parser.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
@@ -121,6 +128,7 @@ def run(args: argparse.Namespace) -> int:
             map_frames=args.map_frames,
             extrude_m=args.extrude_m,
             kiss_voxel_m=args.kiss_voxel_m,
+            reanchor_after_frames=args.reanchor_after_frames,
         )
         make_odometry(odometry)  # the library is installed
     except OdometryError as exc:

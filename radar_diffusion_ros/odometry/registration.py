@@ -7,7 +7,9 @@ the map. Poses are reported for the base frame: ``T_odom_base = T_base_radar T_r
 T_base_radar^-1``, the odometry frame being the base at the first frame. A frame is ``failed`` when
 it cannot be registered (too few points, or too few correspondences) and ``diverged`` when the registration
 moves the rig faster than ``max_speed_mps`` / ``max_yaw_rate_dps``; both keep the prediction and
-leave the map alone.
+leave the map alone. After ``reanchor_after_frames`` such frames in a row the map no longer matches
+where the prediction has carried the rig: it restarts from the current cloud at the current pose with
+zero velocity (a constant-velocity prediction would otherwise run away), and the run goes on from there.
 
 Backends: :class:`SmallGicpBackend` (the default and the node's; point-to-point ICP against the last
 ``map_frames`` clouds, or ``PLANE_ICP`` / ``GICP`` on clouds extruded to ``+-extrude_m`` so that walls
@@ -51,6 +53,7 @@ class OdometryParams:
     max_speed_mps: float = 5.0
     max_yaw_rate_dps: float = 180.0
     velocity_damping: float = 1.0  # the prediction: this share of the last velocity
+    reanchor_after_frames: int = 5  # after this many failed/diverged frames in a row, restart the map (0: never)
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -66,6 +69,8 @@ class OdometryParams:
             raise OdometryError("extrude_m must be >= 0 and velocity_damping in [0, 1]")
         if self.map_frames < 1 or self.min_points < 3 or self.max_iterations < 1:
             raise OdometryError("map_frames and max_iterations must be >= 1, min_points >= 3")
+        if self.reanchor_after_frames < 0:
+            raise OdometryError(f"reanchor_after_frames must be >= 0, got {self.reanchor_after_frames!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -211,6 +216,8 @@ class ScanOdometry:
         self.velocity = np.zeros(3)  # radar frame: (vx, vy, yaw rate)
         self.stamp_s: float | None = None
         self.frames = 0
+        self.bad_in_row = 0
+        self.reanchors = 0
 
     def _predict(self, dt_s: float) -> np.ndarray:
         x, y, yaw = self.velocity * dt_s * self.params.velocity_damping
@@ -247,6 +254,9 @@ class ScanOdometry:
             self.backend.insert(source, new_pose)
         if dt > 0:
             self.velocity = se2_log(np.linalg.inv(self.pose) @ new_pose) / dt
+        self.bad_in_row = 0 if status == OK else self.bad_in_row + 1
+        if p.reanchor_after_frames and self.bad_in_row >= p.reanchor_after_frames:
+            self._reanchor(source, new_pose)
         self.pose = new_pose
         self.stamp_s = float(stamp_s)
         self.frames += 1
@@ -259,6 +269,15 @@ class ScanOdometry:
             covariance=None if covariance is None else self._base_covariance(covariance),
             velocity=self._base_velocity(),
         )
+
+    def _reanchor(self, source: np.ndarray, pose: np.ndarray) -> None:
+        """A new map: this cloud (when it has enough points) at ``pose``; the rig taken as standing still."""
+        self.backend = self.backend_factory(self.params)
+        if len(source) >= self.params.min_points:
+            self.backend.insert(source, pose)
+        self.velocity = np.zeros(3)
+        self.bad_in_row = 0
+        self.reanchors += 1
 
     def _base_velocity(self) -> np.ndarray:
         """The radar's planar velocity as the base's (a rigid rig: v_base = R (v_radar) - omega x r)."""
