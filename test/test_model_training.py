@@ -455,6 +455,8 @@ def test_train_default_runs_all_phases_and_resumes(workdir, tmp_path, capsys):
     # The peak threshold is tuned after it (0: off) and exported with it, for each model.
     assert cd.peak_threshold == tuning["peak_threshold"] == summary["models"]["consistency"]["peak_threshold"]
     assert edm.peak_threshold == summary["threshold_tuning"]["edm"]["peak_threshold"]
+    # The teacher's threshold is tuned on up to 96 training frames (here all 48 of the split).
+    assert summary["recipe"]["teacher_threshold_frames"] == 96 and summary["threshold_tuning"]["edm"]["frames"] == 48
     assert any(row["threshold"] == 0.0 for row in tuning["peak_table"])
     # The mean of 4 samples gets its own threshold, tuned on training frames too.
     assert cd.threshold_for(4) == summary["threshold_tuning"]["consistency_mean_of_4"]["threshold"]

@@ -50,7 +50,8 @@ class Recipe:
     preset: str = "small"
     device: str = "auto"
     init_teacher: str | None = None  # fine-tune the teacher from this EDM model (.onnx) or checkpoint
-    threshold_frames: int = 200  # training frames for the consistency model's threshold (the teacher: 24)
+    threshold_frames: int = 200  # training frames for the consistency model's threshold
+    teacher_threshold_frames: int = 96  # the same for the teacher (Heun-40: 79 network calls a frame)
     scene_weights: dict[str, float] | None = None  # sampling weight per scene kind, teacher and distillation
     compile: bool = False  # torch.compile the trained networks
     channels_last: bool = False
@@ -205,7 +206,7 @@ def run_recipe(recipe: Recipe, progress: bool = True, log=print, per_step: dict 
             peak_threshold=tuning["consistency"].get("peak_threshold", 0.0),
         )
         tuning["edm"] = tune_threshold(
-            edm_path, recipe.dataset, frames=min(24, recipe.threshold_frames), threads=threads
+            edm_path, recipe.dataset, frames=recipe.teacher_threshold_frames, threads=threads
         )
         edm_meta = export_checkpoint(
             teacher_ckpt,
