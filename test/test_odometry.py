@@ -260,7 +260,7 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
 
     out = tmp_path / "odometry"
     args = ["odometry", "--simulate", "--scenes", "lab", "--sequences", "1", "--splits", "train", "--frames", "6"]
-    assert main([*args, "--compare-placements", "--out", str(out), "--quiet"]) == 0
+    assert main([*args, "--compare-placements", "--reanchor-after-frames", "3", "--out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
     assert "sim_lab_run0 (lab) | dense |" in printed and "Per scene kind" in printed
     assert "sim_lab_run0 (lab) | dense_centre |" in printed  # the same cells at their centres
@@ -278,6 +278,9 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
     (sequence,) = record["sequences"]
     assert set(sequence["scores"]) == {"dense", "cfar", "lidar", "dense_centre"}
     assert record["model_sha256"] and record["odometry"]["backend"] == "small_gicp"
+    assert record["odometry"]["reanchor_after_frames"] == 3
     assert len(read_tum(out / "dense.tum")[0]) == 6
     assert main(["odometry", "--out", str(out)]) == 2  # neither RECORDING nor --simulate
     assert "give either RECORDING or --simulate" in capsys.readouterr().err
+    assert main([*args, "--reanchor-after-frames", "-1", "--out", str(out)]) == 2
+    assert "reanchor_after_frames must be >= 0" in capsys.readouterr().err
