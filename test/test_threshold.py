@@ -130,3 +130,10 @@ def test_tune_threshold_finds_the_peak_threshold_that_keeps_faint_far_targets(da
     # The mean of K samples gets no peak threshold.
     runner.calls = 0
     assert "peak_threshold" not in tune_threshold("unused.onnx", dataset, frames=len(data), num_samples=4)
+
+
+def test_tune_threshold_refuses_zero_frames(dataset):
+    from radar_diffusion_ros.model.runner import ModelError
+
+    with pytest.raises(ModelError, match="at least one training frame"):
+        tune_threshold("unused.onnx", dataset, frames=0)

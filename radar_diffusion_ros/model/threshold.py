@@ -17,7 +17,7 @@ import numpy as np
 from ..data.dataset import DatasetSplit
 from ..metrics import frame_metrics
 from ..occupancy import occupied_cells
-from .runner import load_runner
+from .runner import ModelError, load_runner
 
 CANDIDATES = tuple(round(float(t), 3) for t in np.arange(0.10, 0.91, 0.05))
 PEAK_CANDIDATES = CANDIDATES  # those below the chosen threshold, and 0 (off)
@@ -100,6 +100,8 @@ def tune_threshold(
     For one sample and ``tune_peaks``, also ``"peak_threshold"`` (0: off), its F-score and Chamfer, and
     ``"peak_table"``: the candidates' means at the chosen threshold.
     """
+    if frames < 1:
+        raise ModelError(f"threshold tuning needs at least one training frame, got frames={frames}")
     runner = load_runner(model_path, threads=threads, seed=seed, providers=providers)
     data = DatasetSplit(dataset_root, "train")
     grid = runner.metadata.grid
