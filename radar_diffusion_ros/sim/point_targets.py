@@ -64,7 +64,10 @@ def point_scatterer_cube(
     loops = np.arange(num_chirps)
     for t in range(num_tx):
         chirp_start = (loops * num_tx + t) * wf.chirp_period_s  # [C]
-        slow = np.exp(2j * np.pi * f0 * 2 * velocity[None, :] * chirp_start[:, None] / c)  # [C, K]
+        # The range change from chirp to chirp advances the phase of every sample at the carrier of
+        # that sample, f0 + slope t: at the sampling window's centre frequency, leaving out only the
+        # range migration within a frame (under a range bin at the rig's speeds).
+        slow = np.exp(2j * np.pi * wf.center_frequency_hz * 2 * velocity[None, :] * chirp_start[:, None] / c)  # [C, K]
         for r in range(num_rx):
             tau = tau0 - advance[t, r] / c
             element = amplitude * np.exp(2j * np.pi * f0 * (tau - tau0)) * np.exp(2j * np.pi * f0 * tau0)
