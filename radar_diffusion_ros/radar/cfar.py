@@ -4,7 +4,8 @@ As in the paper's reference code: a 2-D ordered-statistic CFAR on the range-Dopp
 (summed over virtual channels), then for every detected cell a 1-D OS-CFAR along the azimuth
 spectrum of its (TDM-compensated) virtual-array snapshot, sampled at a zero-padded angle FFT's
 bins. Each azimuth detection becomes a 2-D point ``(r cos theta, r sin theta, 0)`` in the radar
-frame. Both stages are vectorised (scipy.ndimage rank filter, batched beamforming).
+frame. Both stages are vectorised (scipy.ndimage rank filter, batched beamforming). The detections
+keep their Doppler (refined between bins) for the radar's ego-velocity (:mod:`.ego_velocity`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import ndimage
 
+from .ego_velocity import EgoVelocity, EgoVelocityParams, estimate_ego_velocity
 from .rah import RAHBuilder, steering_matrix
 
 
@@ -118,7 +120,20 @@ class OSCFARDetector:
 
     def detect(self, cube: np.ndarray) -> np.ndarray:
         """OS-CFAR points ``(N, 4)`` float32: x, y, z (= 0) in metres and SNR in dB."""
-        return self.detect_many(cube, [self.params])[0]
+        return self.detections(cube).points()
+
+    def detections(self, cube: np.ndarray) -> CFARDetections:
+        """Every detection with its Doppler (for ego-velocity); ``.points()`` is :meth:`detect`'s cloud."""
+        return self._detect(cube, [self.params])[0]
+
+    def ego_velocity(self, detections: CFARDetections, params: EgoVelocityParams | None = None) -> EgoVelocity | None:
+        """The radar's planar velocity from the Doppler of a frame's detections (None: no estimate)."""
+        if self.builder.tdm_phase is None:
+            raise CFARParamsError("the ego-velocity needs a Doppler FFT (RAH parameter tdm_compensation true)")
+        wf = self.builder.config.waveform
+        used = detections.velocity_mask()
+        rates = detections.radial_velocity_mps(wf.wavelength_m, wf.chirp_loop_period_s)
+        return estimate_ego_velocity(detections.refined_azimuth_rad[used], rates[used], params)
 
     def detect_many(self, cube: np.ndarray, candidates: list[OSCFARParams]) -> list[np.ndarray]:
         """Points for several parameter sets at the cost of one front end (for tuning).
@@ -126,6 +141,9 @@ class OSCFARDetector:
         The range-Doppler noise estimate (the expensive rank filter) is shared by all candidates
         with the same training window, guard and quantile.
         """
+        return [d.points() for d in self._detect(cube, candidates)]
+
+    def _detect(self, cube: np.ndarray, candidates: list[OSCFARParams]) -> list[CFARDetections]:
         b = self.builder
         snapshots = b.snapshots(b.range_profiles(cube))  # [K, V, D]
         rd = self.range_doppler_power(snapshots)
@@ -137,7 +155,7 @@ class OSCFARDetector:
             key = (params.rd_training_cells, params.rd_guard_cells, params.rd_quantile)
             if key not in noise_cache:
                 noise_cache[key] = self._rd_noise(rd, params)
-            results.append(self._points(snapshots, rd, rd > noise_cache[key] * params.rd_threshold_scale, params))
+            results.append(self._detections(snapshots, rd, rd > noise_cache[key] * params.rd_threshold_scale, params))
         return results
 
     def _rd_noise(self, rd_power: np.ndarray, params: OSCFARParams) -> np.ndarray:
@@ -152,7 +170,9 @@ class OSCFARDetector:
         noise = ndimage.percentile_filter(padded, 100.0 * params.rd_quantile, footprint=footprint, mode="nearest")
         return noise[pad : pad + rd_power.shape[0]]
 
-    def _points(self, snapshots: np.ndarray, rd: np.ndarray, hits: np.ndarray, params: OSCFARParams) -> np.ndarray:
+    def _detections(
+        self, snapshots: np.ndarray, rd: np.ndarray, hits: np.ndarray, params: OSCFARParams
+    ) -> CFARDetections:
         b = self.builder
         hits = hits.copy()
         hits[:, b.range_bin_mask == 0] = False
@@ -164,18 +184,119 @@ class OSCFARDetector:
             strongest = np.argsort(rd[doppler_bins, range_bins])[::-1][: params.max_detections]
             doppler_bins, range_bins, ranges = doppler_bins[strongest], range_bins[strongest], ranges[strongest]
         if range_bins.size == 0:
-            return np.zeros((0, 4), dtype=np.float32)
+            return CFARDetections.empty()
         magnitudes = self.azimuth_spectra(snapshots, range_bins, doppler_bins)
         az_hits = self.detect_azimuth(magnitudes, params)
         cell, angle_bin = np.nonzero(az_hits)
-        sines = self.angle_sines[angle_bin]
-        theta = np.arcsin(np.clip(sines, -1.0, 1.0))
-        r = ranges[cell]
+        theta = np.arcsin(np.clip(self.angle_sines[angle_bin], -1.0, 1.0))
         snr_db = 10 * np.log10(np.maximum(rd[doppler_bins[cell], range_bins[cell]], 1e-12))
-        points = np.zeros((cell.size, 4), dtype=np.float32)
-        points[:, 0] = r * np.cos(theta)
-        points[:, 1] = r * np.sin(theta)
-        points[:, 3] = snr_db
-        # One point per (range, azimuth): several Doppler bins may detect the same spot.
+        doppler_offset, doppler_peak = _doppler_peak_offsets(rd, doppler_bins[cell], range_bins[cell])
+        angle_offset, angle_peak = _angle_peak_offsets(magnitudes, cell, angle_bin)
+        sine_step = self.angle_sines[1] - self.angle_sines[0]
+        refined = np.arcsin(np.clip(self.angle_sines[angle_bin] + angle_offset * sine_step, -1.0, 1.0))
+        return CFARDetections(
+            range_m=ranges[cell].astype(np.float64),
+            azimuth_rad=theta,
+            snr_db=snr_db,
+            doppler_bin=(doppler_bins[cell] + doppler_offset),
+            doppler_peak=doppler_peak,
+            doppler_fft_size=rd.shape[0],
+            range_bin=range_bins[cell],
+            angle_bin=angle_bin,
+            refined_azimuth_rad=np.where(angle_peak, refined, theta),
+            angle_peak=angle_peak,
+            range_peak_db=10 * np.log10(np.maximum(rd.max(axis=0)[range_bins[cell]], 1e-12)),
+        )
+
+
+def _peak_offsets(below: np.ndarray, centre: np.ndarray, above: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-bin offset of a peak from log values at a bin and its two neighbours (a Gaussian fit), and
+    whether the bin is a local maximum."""
+    peak = (centre >= below) & (centre >= above)
+    curvature = below - 2.0 * centre + above
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.where(curvature < 0, 0.5 * (below - above) / curvature, 0.0)
+    return np.clip(np.nan_to_num(offset), -0.5, 0.5), peak
+
+
+def _doppler_peak_offsets(rd: np.ndarray, doppler_bins: np.ndarray, range_bins: np.ndarray):
+    """Each cell's Doppler peak offset and local-maximum flag (Doppler wraps)."""
+    size = rd.shape[0]
+    log_power = np.log(np.maximum(rd, 1e-30))
+    return _peak_offsets(
+        log_power[(doppler_bins - 1) % size, range_bins],
+        log_power[doppler_bins, range_bins],
+        log_power[(doppler_bins + 1) % size, range_bins],
+    )
+
+
+def _angle_peak_offsets(magnitudes: np.ndarray, cell: np.ndarray, angle_bin: np.ndarray):
+    """Each azimuth detection's peak offset along the angle spectrum and local-maximum flag (edges clamp)."""
+    last = magnitudes.shape[1] - 1
+    log_magnitude = np.log(np.maximum(magnitudes, 1e-30))
+    return _peak_offsets(
+        log_magnitude[cell, np.maximum(angle_bin - 1, 0)],
+        log_magnitude[cell, angle_bin],
+        log_magnitude[cell, np.minimum(angle_bin + 1, last)],
+    )
+
+
+@dataclass(frozen=True)
+class CFARDetections:
+    """Every (range-Doppler cell, azimuth) detection of one frame, before points are merged."""
+
+    range_m: np.ndarray
+    azimuth_rad: np.ndarray
+    snr_db: np.ndarray
+    doppler_bin: np.ndarray  # refined, in FFT order (may be fractional, wraps at doppler_fft_size)
+    doppler_peak: np.ndarray  # bool: the cell is a local maximum along Doppler
+    doppler_fft_size: int
+    range_bin: np.ndarray  # int
+    angle_bin: np.ndarray  # int, of the detector's angle FFT
+    refined_azimuth_rad: np.ndarray  # between angle bins where the detection is a peak of its spectrum
+    angle_peak: np.ndarray  # bool
+    range_peak_db: np.ndarray  # the strongest Doppler bin's power in the detection's range bin
+
+    @classmethod
+    def empty(cls) -> CFARDetections:
+        none, ints, flags = np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
+        return cls(none, none, none, none, flags, 0, ints, ints, none, flags, none)
+
+    def velocity_mask(self, sidelobe_db: float = 15.0) -> np.ndarray:
+        """The detections that measure a range rate: peaks in Doppler and azimuth, within
+        ``sidelobe_db`` of the strongest Doppler of their range bin and the strongest Doppler of their
+        (range bin, azimuth bin). Slow time has no window (the RAH sums it): a target's Doppler
+        sidelobes (sinc, the first at -13 dB) pass the CFAR at its range, along the whole Doppler axis."""
+        mask = self.doppler_peak & self.angle_peak & (self.snr_db >= self.range_peak_db - sidelobe_db)
+        index = np.flatnonzero(mask)
+        if not index.size:
+            return mask
+        order = index[np.lexsort((-self.snr_db[index], self.angle_bin[index], self.range_bin[index]))]
+        keys = self.range_bin[order] * (int(self.angle_bin.max()) + 1) + self.angle_bin[order]
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = keys[1:] != keys[:-1]
+        out = np.zeros_like(mask)
+        out[order[first]] = True
+        return out
+
+    def __len__(self) -> int:
+        return int(self.range_m.size)
+
+    def radial_velocity_mps(self, wavelength_m: float, chirp_loop_period_s: float) -> np.ndarray:
+        """Range rate of each detection (positive: receding), see :mod:`.ego_velocity`."""
+        if not len(self):
+            return np.zeros(0)
+        signed = (self.doppler_bin + self.doppler_fft_size / 2) % self.doppler_fft_size - self.doppler_fft_size / 2
+        return signed * wavelength_m / (2.0 * chirp_loop_period_s * self.doppler_fft_size)
+
+    def points(self) -> np.ndarray:
+        """``(N, 4)`` float32 x, y, z (= 0), SNR dB; one point per (range, azimuth), as several
+        Doppler bins may detect the same spot."""
+        points = np.zeros((len(self), 4), dtype=np.float32)
+        points[:, 0] = self.range_m * np.cos(self.azimuth_rad)
+        points[:, 1] = self.range_m * np.sin(self.azimuth_rad)
+        points[:, 3] = self.snr_db
+        if not len(self):
+            return points
         _, unique = np.unique(np.round(points[:, :2], 4), axis=0, return_index=True)
         return points[np.sort(unique)]
