@@ -66,6 +66,7 @@
     # radar/odometry (nav_msgs/Odometry) after each cloud, in the same worker thread; pip install small_gicp
     publish_odometry: false
     publish_odom_tf: false                    # also odom_frame -> base_frame on /tf
+    odometry_doppler: true                    # fuse the radar's Doppler ego-velocity into the odometry
     odom_frame: odom
     base_frame: base_link
     base_to_radar: coloradar                  # coloradar (packaged extrinsics) | off | a base_to_<sensor>.txt

@@ -20,6 +20,7 @@ from radar_diffusion_ros.odometry.registration import (
     se2_from,
 )
 from radar_diffusion_ros.odometry.scoring import GroundTruth, read_tum, score_trajectory, write_tum
+from radar_diffusion_ros.radar.ego_velocity import EgoVelocity
 
 # The ColoRadar radar's mounting: yawed about +90 deg, offset from the base (a wrong conversion shows).
 BASE_TO_RADAR = RigidTransform.from_yaw(math.pi / 2 + 0.01, (-0.145, 0.09, -0.025))
@@ -124,6 +125,64 @@ def test_a_run_of_failed_frames_restarts_the_map_at_rest():
         assert np.allclose(got[:2, 3], expected[:2, 3], atol=0.05), (k, got, expected)
     with pytest.raises(OdometryError, match="reanchor_after_frames"):
         OdometryParams(reanchor_after_frames=-1)
+
+
+def radar_velocities(poses, dt_s: float = 0.1) -> list[np.ndarray]:
+    """Each frame's radar velocity in the radar frame (central differences of the radar poses)."""
+    radar = BASE_TO_RADAR.as_matrix()
+    world = [pose @ radar for pose in poses]
+    out = []
+    for k in range(len(world)):
+        a, b = world[max(k - 1, 0)], world[min(k + 1, len(world) - 1)]
+        span = (min(k + 1, len(world) - 1) - max(k - 1, 0)) * dt_s
+        out.append(world[k][:2, :2].T @ (b[:2, 3] - a[:2, 3]) / span)
+    return out
+
+
+def test_doppler_ego_velocity_carries_the_odometry_along_a_featureless_corridor():
+    """Two long parallel walls: registration cannot see motion along them, the Doppler can."""
+    rng = np.random.default_rng(4)
+    xs = np.linspace(-5, 40, 2000)
+    world = np.vstack([np.column_stack([xs, np.full(xs.size, 1.5)]), np.column_stack([xs, np.full(xs.size, -1.5)])])
+    truth = [se2_from(0.1 * k, 0.0, 0.0) for k in range(30)]  # 1 m/s straight along the corridor
+    clouds = radar_clouds(world, truth, rng)
+    plain = run(ScanOdometry(OdometryParams(), BASE_TO_RADAR), clouds)
+    odometry = ScanOdometry(OdometryParams(), BASE_TO_RADAR)
+    noise = np.diag([0.02**2, 0.02**2])
+    doppler = [
+        odometry.update(cloud, 100.0 + 0.1 * k, EgoVelocity(v + rng.normal(0, 0.02, 2), noise, 50, 60))
+        for k, (cloud, v) in enumerate(zip(clouds, radar_velocities(truth)))
+    ]
+    travelled = (np.linalg.inv(truth[0]) @ truth[-1])[0, 3]
+    assert abs(plain[-1].pose[0, 3]) < 0.5 * travelled  # registration alone stays behind
+    assert doppler[-1].pose[0, 3] == pytest.approx(travelled, abs=0.1)
+    assert abs(doppler[-1].pose[1, 3]) < 0.1 and abs(doppler[-1].yaw_rad) < math.radians(2.0)
+    assert all(e.status == OK for e in doppler[1:])
+
+
+def test_registration_and_doppler_that_disagree_leave_the_one_off_the_motion_out():
+    rng = np.random.default_rng(5)
+    truth = base_path(14)
+    clouds = radar_clouds(one_sided_world(rng), truth, rng)
+    velocities = radar_velocities(truth)
+    velocities[6] = velocities[6] + [0.0, 2.0]  # a Doppler fit 2 m/s off: 0.2 m in this frame
+    clouds[10] = clouds[10] + [0.0, 0.3]  # a cloud 0.3 m off (registration follows it)
+    # A registration trusted to 1 cm per frame (the default 10 cm would fuse these errors away).
+    odometry = ScanOdometry(OdometryParams(registration_floor_m=0.01), BASE_TO_RADAR)
+    noise = np.diag([0.02**2, 0.02**2])
+    estimates = [
+        odometry.update(cloud, 100.0 + 0.1 * k, EgoVelocity(v, noise, 50, 60))
+        for k, (cloud, v) in enumerate(zip(clouds, velocities))
+    ]
+    statuses = [e.status for e in estimates]
+    # Frame 6: the registration agrees with the motion so far, the Doppler does not: it is left out.
+    # Frame 10: the Doppler does, the registration does not: diverged, the Doppler carries the pose.
+    assert statuses[10] == DIVERGED and statuses.count(OK) == 13 and odometry.doppler_rejected == 1
+    origin = np.linalg.inv(truth[0])
+    for k in (6, 10, 13):
+        assert np.allclose(estimates[k].pose[:2, 3], (origin @ truth[k])[:2, 3], atol=0.03), k
+    with pytest.raises(OdometryError, match="doppler_gate"):
+        OdometryParams(doppler_gate=0.0)
 
 
 def test_settings_are_validated():

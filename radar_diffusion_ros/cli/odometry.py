@@ -20,13 +20,10 @@ from .options import add_array_orientation
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..odometry.benchmark import INPUTS
-    from ..odometry.registration import BACKENDS, SMALL_GICP_METHODS, OdometryParams
     from ..sim.scenes import SCENE_KINDS
     from ..subcell import POINT_PLACEMENTS
 
     kinds = ",".join(SCENE_KINDS)  # the shipped model's dataset: every kind
-
-    defaults = OdometryParams()
     parser.add_argument("recording", nargs="?", type=Path, help="bag, ROS 2 bag folder, export run or folder of runs")
     parser.add_argument("--out", type=Path, required=True, help="output folder (tables, TUM files, figure)")
     sim = parser.add_argument_group("simulated sequences (instead of RECORDING)")
@@ -47,6 +44,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--inputs", default=",".join(INPUTS), help=f"comma-separated subset of {','.join(INPUTS)}")
     parser.add_argument("--cfar-params", help="OS-CFAR parameters: JSON object or file (default: the node's)")
+    _add_registration_options(parser)
+    parser.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
+    add_array_orientation(parser, default=None, what="the recording's radar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_registration_options(parser: argparse.ArgumentParser) -> None:
+    from ..odometry.benchmark import BenchmarkOptions
+    from ..odometry.registration import BACKENDS, SMALL_GICP_METHODS, OdometryParams
+
+    defaults = OdometryParams()
     parser.add_argument("--backend", choices=BACKENDS, default=defaults.backend, help="registration library")
     parser.add_argument("--method", choices=SMALL_GICP_METHODS, default=defaults.method, help="small_gicp's method")
     parser.add_argument("--voxel-m", type=float, default=defaults.voxel_m, help="small_gicp downsampling")
@@ -59,12 +68,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"restart the map after this many failed/diverged frames in a row (0: never; default "
         f"{defaults.reanchor_after_frames})",
     )
+    parser.add_argument(
+        "--doppler",
+        action=argparse.BooleanOptionalAction,
+        default=BenchmarkOptions.doppler,
+        help="fuse the radar's Doppler ego-velocity into the dense and OS-CFAR odometry (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--doppler-gate",
+        type=float,
+        default=defaults.doppler_gate,
+        help="standard deviations beyond which registration and Doppler disagree",
+    )
+    parser.add_argument(
+        "--registration-floor-m",
+        type=float,
+        default=defaults.registration_floor_m,
+        help="per-frame standard deviation added to the registration's before fusing with the Doppler",
+    )
     parser.add_argument("--extrude-m", type=float, default=defaults.extrude_m, help="PLANE_ICP / GICP: +-z copies")
     parser.add_argument("--kiss-voxel-m", type=float, default=defaults.kiss_voxel_m, help="KISS-ICP's map voxel")
-    parser.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
-    parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
-    add_array_orientation(parser, default=None, what="the recording's radar")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _plan(args):
@@ -129,6 +152,8 @@ def run(args: argparse.Namespace) -> int:
             extrude_m=args.extrude_m,
             kiss_voxel_m=args.kiss_voxel_m,
             reanchor_after_frames=args.reanchor_after_frames,
+            doppler_gate=args.doppler_gate,
+            registration_floor_m=args.registration_floor_m,
         )
         make_odometry(odometry)  # the library is installed
     except OdometryError as exc:
@@ -153,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
         threshold=args.threshold,
         cfar_params=cfar,
         inputs=inputs,
+        doppler=args.doppler,
     )
     files = benchmark_and_report(sequences, runner, options, source, args.out, progress=not args.quiet)
     print(files["markdown"].read_text())

@@ -18,6 +18,7 @@ import numpy as np
 from ..data.coloradar import LidarMessage, PoseMessage, RadarMessage
 from ..pipeline import PipelineSettings, RadarPipeline
 from ..radar.cfar import OSCFARParams
+from ..radar.ego_velocity import EgoVelocityParams
 from ..subcell import POINT_PLACEMENTS, place_points
 from .backends import make_odometry
 from .registration import OdometryParams
@@ -35,6 +36,8 @@ class BenchmarkOptions:
     threshold: float | None = None  # None: the model's
     cfar_params: OSCFARParams | None = None  # None: the pipeline's OS-CFAR (the node's cfar_points)
     inputs: tuple[str, ...] = INPUTS
+    doppler: bool = True  # the radar inputs' odometry uses the Doppler ego-velocity (radar/ego_velocity.py)
+    ego_velocity: EgoVelocityParams = field(default_factory=EgoVelocityParams)
 
     def input_names(self) -> list[str]:
         names = list(self.inputs)
@@ -69,6 +72,10 @@ class SequenceResult:
     ground_truth: GroundTruth
     scores: dict[str, TrajectoryScore | None] = field(default_factory=dict)
     errors: dict[str, str] = field(default_factory=dict)  # input -> why it has no score
+    doppler_frames: int = 0  # radar frames with a Doppler ego-velocity estimate
+    radar_frames: int = 0
+    reanchors: dict[str, int] = field(default_factory=dict)  # input -> map restarts
+    doppler_rejected: dict[str, int] = field(default_factory=dict)  # input -> Doppler velocities overruled
 
     @property
     def origin_s(self) -> float:
@@ -98,6 +105,7 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
     odometries = {name: make_odometry(options.odometry, sequence.rig.base_to_radar) for name in names}
     tracks = {name: Track() for name in names}
     poses: list[PoseMessage] = []
+    doppler_frames = radar_frames = 0
     pipeline = None
     bev = None
     for msg in sequence.messages():
@@ -112,10 +120,14 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
                 if name.startswith("dense_"):  # the same cells, the other placement
                     placement = name.split("_", 1)[1]
                     clouds[name] = place_points(pipeline.grid, output.occupied, output.bev, output.bev, placement)
+            detections = pipeline.cfar.detections(output.cube) if "cfar" in names or options.doppler else None
             if "cfar" in names:
-                clouds["cfar"] = pipeline.cfar_points(output.cube)
+                clouds["cfar"] = detections.points()
+            ego = pipeline.cfar.ego_velocity(detections, options.ego_velocity) if options.doppler else None
+            radar_frames += 1
+            doppler_frames += ego is not None
             for name, points in clouds.items():
-                tracks[name].add(odometries[name].update(points, stamp_s), len(points))
+                tracks[name].add(odometries[name].update(points, stamp_s, ego), len(points))
             if progress is not None:
                 progress.update(1)
         elif isinstance(msg, LidarMessage) and "lidar" in names:
@@ -128,7 +140,16 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
         np.array([p.position for p in poses]).reshape(-1, 3),
         np.array([p.quaternion for p in poses]).reshape(-1, 4),
     )
-    result = SequenceResult(sequence.name, sequence.scene, tracks, ground_truth)
+    result = SequenceResult(
+        sequence.name,
+        sequence.scene,
+        tracks,
+        ground_truth,
+        doppler_frames=doppler_frames,
+        radar_frames=radar_frames,
+        reanchors={name: o.reanchors for name, o in odometries.items()},
+        doppler_rejected={name: o.doppler_rejected for name, o in odometries.items()},
+    )
     origin = result.origin_s
     for name, track in tracks.items():
         try:

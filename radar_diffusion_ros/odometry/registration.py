@@ -11,6 +11,14 @@ leave the map alone. After ``reanchor_after_frames`` such frames in a row the ma
 where the prediction has carried the rig: it restarts from the current cloud at the current pose with
 zero velocity (a constant-velocity prediction would otherwise run away), and the run goes on from there.
 
+With the radar's Doppler ego-velocity (:mod:`radar_diffusion_ros.radar.ego_velocity`, passed to
+:meth:`ScanOdometry.update`), the prediction's translation is the Doppler's, and the registration's
+step is fused with it by their covariances (a Kalman update; the registration's inflated by
+``registration_floor_m``, so that on radar clouds the Doppler sets the translation and the
+registration the rotation). When the two disagree beyond ``doppler_gate`` standard deviations, the
+one nearer the constant-velocity prediction wins: a wrong Doppler fit is dropped, a wrong
+registration makes the frame ``diverged``.
+
 Backends: :class:`SmallGicpBackend` (the default and the node's; point-to-point ICP against the last
 ``map_frames`` clouds, or ``PLANE_ICP`` / ``GICP`` on clouds extruded to ``+-extrude_m`` so that walls
 get in-plane normals; its Gauss-Newton Hessian gives the covariance) and, for the benchmark,
@@ -54,13 +62,24 @@ class OdometryParams:
     max_yaw_rate_dps: float = 180.0
     velocity_damping: float = 1.0  # the prediction: this share of the last velocity
     reanchor_after_frames: int = 5  # after this many failed/diverged frames in a row, restart the map (0: never)
+    doppler_gate: float = 3.0  # Mahalanobis distance beyond which registration and Doppler disagree (diverged)
+    # Added to the registration's per-frame standard deviation before fusing with the Doppler (yaw: this
+    # over 10 m): radar-cloud registration errs by wrong correspondences, which its Hessian cannot see.
+    registration_floor_m: float = 0.1
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
             raise OdometryError(f"odometry backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         if self.method not in SMALL_GICP_METHODS:
             raise OdometryError(f"method must be one of {', '.join(SMALL_GICP_METHODS)}, got {self.method!r}")
-        positive = ("voxel_m", "max_correspondence_m", "kiss_voxel_m", "max_range_m", "max_speed_mps")
+        positive = (
+            "voxel_m",
+            "max_correspondence_m",
+            "kiss_voxel_m",
+            "max_range_m",
+            "max_speed_mps",
+            "registration_floor_m",
+        )
         for name in (*positive, "max_yaw_rate_dps"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -69,6 +88,8 @@ class OdometryParams:
             raise OdometryError("extrude_m must be >= 0 and velocity_damping in [0, 1]")
         if self.map_frames < 1 or self.min_points < 3 or self.max_iterations < 1:
             raise OdometryError("map_frames and max_iterations must be >= 1, min_points >= 3")
+        if not (math.isfinite(self.doppler_gate) and self.doppler_gate > 0):
+            raise OdometryError(f"doppler_gate must be a positive number, got {self.doppler_gate!r}")
         if self.reanchor_after_frames < 0:
             raise OdometryError(f"reanchor_after_frames must be >= 0, got {self.reanchor_after_frames!r}")
 
@@ -218,13 +239,67 @@ class ScanOdometry:
         self.frames = 0
         self.bad_in_row = 0
         self.reanchors = 0
+        self.doppler_rejected = 0  # frames whose Doppler velocity lost against the registration
 
-    def _predict(self, dt_s: float) -> np.ndarray:
+    def _predict(self, dt_s: float, doppler: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
         x, y, yaw = self.velocity * dt_s * self.params.velocity_damping
+        if doppler is not None:
+            x, y = doppler[0]
         return self.pose @ se2_from(x, y, yaw)
 
-    def update(self, points: np.ndarray, stamp_s: float) -> OdometryEstimate:
-        """Register one cloud ``(N, >=2)`` (radar frame; z is ignored) stamped ``stamp_s``."""
+    def _doppler_step(self, ego_velocity, dt_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The Doppler velocity as a translation step (previous radar frame) with its 2x2 covariance.
+
+        Under a constant twist the body-frame velocity is constant and the step's translation is
+        ``R(yaw / 2) v dt``; the yaw is the last yaw rate's.
+        """
+        if ego_velocity is None or not dt_s > 0:
+            return None
+        half = 0.5 * self.velocity[2] * dt_s
+        c, s = math.cos(half), math.sin(half)
+        rotation = np.array([[c, -s], [s, c]])
+        step = rotation @ np.asarray(ego_velocity.velocity_mps, dtype=np.float64)[:2] * dt_s
+        covariance = rotation @ np.asarray(ego_velocity.covariance, dtype=np.float64)[:2, :2] @ rotation.T * dt_s**2
+        if not (np.all(np.isfinite(step)) and np.all(np.isfinite(covariance))):
+            return None
+        return step, covariance
+
+    def _fuse(self, step: np.ndarray, covariance: np.ndarray | None, doppler, dt_s: float):
+        """Registration step (x, y, yaw) and Doppler translation combined by their covariances (a
+        Kalman update). When they disagree beyond ``doppler_gate`` standard deviations, the one nearer
+        the constant-velocity prediction is kept: ``(step, covariance, registration kept)``."""
+        if doppler is None:
+            return step, covariance, True
+        measured, noise = doppler
+        if covariance is None:  # KISS-ICP gives none: the floor alone
+            covariance = np.zeros((3, 3))
+        c, s = math.cos(step[2]), math.sin(step[2])
+        frame = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # the backend's is the new radar frame
+        floor = self.params.registration_floor_m
+        covariance = frame @ covariance @ frame.T + np.diag([floor**2, floor**2, (floor / 10.0) ** 2])
+        h = np.zeros((2, 3))
+        h[:, :2] = np.eye(2)
+        innovation = measured - step[:2]
+        try:
+            s_inv = np.linalg.inv(h @ covariance @ h.T + noise)
+        except np.linalg.LinAlgError:
+            return step, covariance, True
+        if float(innovation @ s_inv @ innovation) > self.params.doppler_gate**2:
+            constant_velocity = self.velocity[:2] * dt_s
+            if np.linalg.norm(step[:2] - constant_velocity) <= np.linalg.norm(measured - constant_velocity):
+                self.doppler_rejected += 1
+                return step, covariance, True
+            return step, covariance, False
+        gain = covariance @ h.T @ s_inv
+        return step + gain @ innovation, (np.eye(3) - gain @ h) @ covariance, True
+
+    def update(self, points: np.ndarray, stamp_s: float, ego_velocity=None) -> OdometryEstimate:
+        """Register one cloud ``(N, >=2)`` (radar frame; z is ignored) stamped ``stamp_s``.
+
+        ``ego_velocity`` (a :class:`~radar_diffusion_ros.radar.ego_velocity.EgoVelocity`: the radar's
+        velocity from the Doppler of its detections, radar frame) replaces the constant-velocity
+        prediction's translation and is fused with the registration.
+        """
         started = time.perf_counter()
         p = self.params
         xyz = np.zeros((len(points), 3))
@@ -232,7 +307,8 @@ class ScanOdometry:
             xyz[:, :2] = np.asarray(points, dtype=np.float64)[:, :2]
             xyz = xyz[np.all(np.isfinite(xyz), axis=1) & (np.hypot(xyz[:, 0], xyz[:, 1]) <= p.max_range_m)]
         dt = 0.0 if self.stamp_s is None else float(stamp_s) - self.stamp_s
-        guess = self._predict(dt) if dt > 0 else self.pose
+        doppler = self._doppler_step(ego_velocity, dt)
+        guess = self._predict(dt, doppler) if dt > 0 else self.pose
         source = self.backend.prepare(xyz) if len(xyz) else np.zeros((0, 3))
         covariance = None
         if len(source) < p.min_points:
@@ -241,13 +317,14 @@ class ScanOdometry:
             status, new_pose = OK, self.pose
         else:
             registered, covariance, registered_ok = self.backend.register(source, guess)
-            new_pose = se2(registered)
-            step = se2_log(np.linalg.inv(self.pose) @ new_pose)
+            step = se2_log(np.linalg.inv(self.pose) @ se2(registered))
+            step, covariance, agrees = self._fuse(step, covariance, doppler, dt)
+            new_pose = self.pose @ se2_from(*step)
             too_fast = dt > 0 and (
                 math.hypot(step[0], step[1]) > p.max_speed_mps * dt
                 or abs(math.degrees(step[2])) > p.max_yaw_rate_dps * dt
             )
-            status = FAILED if not registered_ok else DIVERGED if too_fast else OK
+            status = FAILED if not registered_ok else DIVERGED if too_fast or not agrees else OK
             if status != OK:
                 new_pose, covariance = guess, None
         if status == OK:

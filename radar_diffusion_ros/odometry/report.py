@@ -231,6 +231,9 @@ def write_report(results: list[SequenceResult], out: Path, header: str, meta: di
                     for k, t in r.tracks.items()
                 },
                 "not_scored": r.errors,
+                "doppler_ego_velocity_share": r.doppler_frames / r.radar_frames if r.radar_frames else None,
+                "map_restarts": r.reanchors,
+                "doppler_overruled_frames": r.doppler_rejected,
             }
             for r in results
         ],
@@ -264,7 +267,8 @@ def benchmark_and_report(sequences, runner, options, source: str, out: Path, pro
         "dense points at "
         f"{options.point_placement}; OS-CFAR {'given' if cfar else 'as the node publishes it'}; odometry "
         f"{odometry.backend} ({odometry.method if odometry.backend == 'small_gicp' else 'KISS-ICP'}), "
-        f"frame-to-map, SE(2), in the radar frame with the rig's extrinsics, the base's pose in the odometry frame. "
+        f"frame-to-map, SE(2), in the radar frame with the rig's extrinsics, the base's pose in the odometry frame; "
+        f"{'the Doppler ego-velocity fused into the radar inputs' if options.doppler else 'no Doppler'}. "
         f"{elapsed:.0f} s."
     )
     meta = {
@@ -275,6 +279,8 @@ def benchmark_and_report(sequences, runner, options, source: str, out: Path, pro
         "point_placement": options.point_placement,
         "cfar_params": cfar.to_dict() if cfar else None,
         "odometry": odometry.to_dict(),
+        "doppler": options.doppler,
+        "ego_velocity": options.ego_velocity.to_dict() if options.doppler else None,
         "seconds": round(elapsed, 1),
         "command": " ".join(sys.argv),
     }

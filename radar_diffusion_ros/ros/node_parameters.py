@@ -90,6 +90,12 @@ NODE_PARAMETERS = ParameterTable(
         ),
         Spec("publish_odom_tf", False, "with publish_odometry: also broadcast odom_frame -> base_frame on /tf"),
         Spec(
+            "odometry_doppler",
+            True,
+            "with publish_odometry: fuse the radar's ego-velocity, fitted to the Doppler of the frame's OS-CFAR "
+            "detections, into the registration (needs a static scene around the rig, mostly)",
+        ),
+        Spec(
             "odom_frame",
             "odom",
             "frame id of the odometry (the base frame at the first cloud)",

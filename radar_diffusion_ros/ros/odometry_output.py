@@ -7,6 +7,8 @@ the radar's extrinsics (``base_to_radar``: the packaged ColoRadar ones, a ``base
 ``off``: the base is the radar frame); the covariance is the registration's (small_gicp's
 Gauss-Newton Hessian) for x, y and yaw, 1000 for the unobserved z, roll and pitch, and 1000 on every
 diagonal entry after a failed or diverged registration (the pose is then the motion prediction).
+With ``odometry_doppler`` the radar's ego-velocity from the Doppler of the frame's OS-CFAR detections
+predicts the motion and is fused with the registration (:mod:`radar_diffusion_ros.odometry.registration`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ class OdometryOutput:
             self.odometry = ScanOdometry(base_to_radar=base_to_radar)
         except (TransformError, OdometryError) as exc:
             raise StartupError(f"odometry: {exc}") from None
+        self.doppler = bool(settings.odometry_doppler)
         self.odom_frame = settings.odom_frame
         self.base_frame = settings.base_frame
         self.publisher = publisher_factory(Odometry, topic)
@@ -42,10 +45,11 @@ class OdometryOutput:
     def topic_name(self) -> str:
         return self.publisher.topic_name
 
-    def update(self, points: np.ndarray, header) -> None:
-        """Register the cloud stamped ``header.stamp`` and publish the pose (and the transform)."""
+    def update(self, points: np.ndarray, header, ego_velocity=None) -> None:
+        """Register the cloud stamped ``header.stamp`` (with the frame's Doppler ego-velocity, when
+        there is one) and publish the pose (and the transform)."""
         stamp_s = header.stamp.sec + header.stamp.nanosec * 1e-9
-        estimate = self.odometry.update(points, stamp_s)
+        estimate = self.odometry.update(points, stamp_s, ego_velocity)
         self.last = estimate
         msg = Odometry()
         msg.header.stamp = header.stamp
