@@ -338,8 +338,17 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
     assert set(sequence["scores"]) == {"dense", "cfar", "lidar", "dense_centre"}
     assert record["model_sha256"] and record["odometry"]["backend"] == "small_gicp"
     assert record["odometry"]["reanchor_after_frames"] == 3
+    assert record["doppler"] is True and record["ego_velocity"]["max_azimuth_deg"] == 60.0
+    assert sequence["doppler_ego_velocity_share"] > 0.5  # a static simulated scene: the fit holds
+    assert set(sequence["map_restarts"]) == set(sequence["doppler_overruled_frames"]) == set(sequence["scores"])
+    assert "Doppler ego-velocity fused" in (out / "odometry.md").read_text()
     assert len(read_tum(out / "dense.tum")[0]) == 6
     assert main(["odometry", "--out", str(out)]) == 2  # neither RECORDING nor --simulate
     assert "give either RECORDING or --simulate" in capsys.readouterr().err
     assert main([*args, "--reanchor-after-frames", "-1", "--out", str(out)]) == 2
     assert "reanchor_after_frames must be >= 0" in capsys.readouterr().err
+    assert main([*args, "--doppler-gate", "0", "--out", str(out)]) == 2
+    assert "doppler_gate must be a positive number" in capsys.readouterr().err
+    assert main([*args, "--no-doppler", "--inputs", "dense", "--out", str(out / "plain"), "--quiet"]) == 0
+    plain = json.loads((out / "plain" / "odometry.json").read_text())
+    assert plain["doppler"] is False and plain["sequences"][0]["doppler_ego_velocity_share"] == 0.0
