@@ -144,8 +144,9 @@ def test_replayed_moving_bag_gives_odometry_that_follows_the_ground_truth(moving
     travelled = float(np.hypot(*reference[-1][:2, 3]))
     print(f"odometry vs ground truth: {score}, final error {final_error:.3f} m of {travelled:.3f} m")
     # Generous bounds (the benchmark has the figures): the rig walks about 2 m; standing still would
-    # leave a final error of the whole displacement.
+    # leave a final error of the whole displacement. With the Doppler ego-velocity (the default)
+    # measured: 0.08 m of 1.7 m, ATE 0.02 m (without: 0.73 m and 0.25 m).
     assert travelled > 1.0
-    assert final_error < 0.6 * travelled, (final_error, travelled, score)
-    assert score.ate_se2_m < 0.5 * score.path_m, score
+    assert final_error < 0.3 * travelled, (final_error, travelled, score)
+    assert score.ate_se2_m < 0.25 * score.path_m, score
     assert math.isfinite(score.rpe_rot_deg_per_frame) and score.rpe_rot_deg_per_frame < 10.0, score
