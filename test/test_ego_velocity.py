@@ -90,8 +90,9 @@ def test_ego_velocity_of_a_simulated_static_scene(detector):
     ranges = rng.uniform(2.0, 12.0, azimuth.size)
     radial = -(velocity[0] * np.cos(azimuth) + velocity[1] * np.sin(azimuth))
     cube = point_scatterer_cube(CONFIG, ranges, azimuth, 300.0, radial, noise_std=2.0, rng=rng)
-    estimate = detector.ego_velocity(detector.detections(cube))
-    assert np.allclose(estimate.velocity_mps, velocity, atol=0.03)
+    for detections in (detector.detections(cube), detector.velocity_detections(cube)):  # OS-CFAR's, the cheap ones
+        estimate = detector.ego_velocity(detections)
+        assert np.allclose(estimate.velocity_mps, velocity, atol=0.03)
 
 
 def test_doppler_sidelobes_of_a_strong_target_are_not_used_as_range_rates(detector):

@@ -120,10 +120,11 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
                 if name.startswith("dense_"):  # the same cells, the other placement
                     placement = name.split("_", 1)[1]
                     clouds[name] = place_points(pipeline.grid, output.occupied, output.bev, output.bev, placement)
-            detections = pipeline.cfar.detections(output.cube) if "cfar" in names or options.doppler else None
             if "cfar" in names:
-                clouds["cfar"] = detections.points()
-            ego = pipeline.cfar.ego_velocity(detections, options.ego_velocity) if options.doppler else None
+                clouds["cfar"] = pipeline.cfar_points(output.cube)
+            ego = None
+            if options.doppler:  # as the node: the cheaper detections made for it
+                ego = pipeline.cfar.ego_velocity(pipeline.cfar.velocity_detections(output.cube), options.ego_velocity)
             radar_frames += 1
             doppler_frames += ego is not None
             for name, points in clouds.items():

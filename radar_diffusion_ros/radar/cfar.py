@@ -123,8 +123,18 @@ class OSCFARDetector:
         return self.detections(cube).points()
 
     def detections(self, cube: np.ndarray) -> CFARDetections:
-        """Every detection with its Doppler (for ego-velocity); ``.points()`` is :meth:`detect`'s cloud."""
+        """Every detection with its Doppler; ``.points()`` is :meth:`detect`'s cloud."""
         return self._detect(cube, [self.params])[0]
+
+    def velocity_detections(self, cube: np.ndarray) -> CFARDetections:
+        """Detections for the ego-velocity at a fraction of the cost: the same stages, but the
+        range-Doppler noise is each range bin's median over Doppler (a static scene fills few Doppler
+        bins of a range bin) instead of the 2-D rank filter (about 1 ms instead of 70 on 2 cores)."""
+        b = self.builder
+        snapshots = b.snapshots(b.range_profiles(cube))
+        rd = self.range_doppler_power(snapshots)
+        noise = np.median(rd, axis=0, keepdims=True)
+        return self._detections(snapshots, rd, rd > noise * self.params.rd_threshold_scale, self.params)
 
     def ego_velocity(self, detections: CFARDetections, params: EgoVelocityParams | None = None) -> EgoVelocity | None:
         """The radar's planar velocity from the Doppler of a frame's detections (None: no estimate)."""

@@ -72,11 +72,22 @@ def doppler_bin_velocities_mps(wavelength_m: float, chirp_loop_period_s: float, 
 
 def _fit(cos_sin: np.ndarray, radial_mps: np.ndarray) -> np.ndarray | None:
     """Least-squares ``v`` of ``v_r = -(cos_sin @ v)``; None when the directions do not span the plane."""
-    design = -cos_sin
-    normal = design.T @ design
+    normal = cos_sin.T @ cos_sin
     if np.linalg.cond(normal) > 1e8:
         return None
-    return np.linalg.solve(normal, design.T @ radial_mps)
+    return -np.linalg.solve(normal, cos_sin.T @ radial_mps)
+
+
+def _pair_fits(cos_sin: np.ndarray, radial_mps: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ``v`` through each pair of detections (Cramer's rule), and whether the pair spans the plane."""
+    a, b = cos_sin[pairs[:, 0]], cos_sin[pairs[:, 1]]
+    ra, rb = -radial_mps[pairs[:, 0]], -radial_mps[pairs[:, 1]]
+    det = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]  # sin of the angle between the two directions
+    ok = np.abs(det) > 1e-3
+    safe = np.where(ok, det, 1.0)
+    vx = (ra * b[:, 1] - rb * a[:, 1]) / safe
+    vy = (a[:, 0] * rb - b[:, 0] * ra) / safe
+    return np.column_stack([vx, vy]), ok
 
 
 def estimate_ego_velocity(
@@ -99,15 +110,12 @@ def estimate_ego_velocity(
         return None
     cos_sin = np.column_stack([np.cos(azimuth_rad), np.sin(azimuth_rad)])
     rng = np.random.default_rng(p.seed)
-    best = np.zeros(n, dtype=bool)
-    for _ in range(p.ransac_iterations):
-        pair = rng.choice(n, size=2, replace=False)
-        candidate = _fit(cos_sin[pair], radial[pair])
-        if candidate is None:
-            continue
-        inliers = np.abs(radial + cos_sin @ candidate) <= p.inlier_threshold_mps
-        if inliers.sum() > best.sum():
-            best = inliers
+    first = rng.integers(0, n, p.ransac_iterations)
+    pairs = np.column_stack([first, (first + rng.integers(1, n, p.ransac_iterations)) % n])  # distinct
+    candidates, spans = _pair_fits(cos_sin, radial, pairs)
+    inliers = np.abs(radial[None, :] + candidates @ cos_sin.T) <= p.inlier_threshold_mps  # [iterations, n]
+    counts = np.where(spans, inliers.sum(axis=1), -1)
+    best = inliers[int(np.argmax(counts))] if counts.max() > 0 else np.zeros(n, dtype=bool)
     if best.sum() < max(p.min_detections, p.min_inlier_fraction * n):
         return None
     velocity = _fit(cos_sin[best], radial[best])

@@ -299,19 +299,15 @@ class RadarDiffusionNode(Node):
         if self.rah_publisher.enabled:
             self.rah_publisher.publish(image_32fc1(output.rah, header))
             self.bev_publisher.publish(image_32fc1(output.bev, header))
-        detections = None  # OS-CFAR's, for the Doppler ego-velocity and cfar_points: computed once
         if self.odometry is not None:  # after the cloud is out: registration never delays it
             start = time.perf_counter()
             ego_velocity = None
             if self.odometry.doppler:
-                detections = self.pipeline.cfar.detections(output.cube)
-                ego_velocity = self.pipeline.cfar.ego_velocity(detections)
+                ego_velocity = self.pipeline.cfar.ego_velocity(self.pipeline.cfar.velocity_detections(output.cube))
             self.odometry.update(output.points, header, ego_velocity)
             self.monitor.record_stage("odometry", time.perf_counter() - start)
         if self.cfar_publisher.enabled:
-            if detections is None:
-                detections = self.pipeline.cfar.detections(output.cube)
-            self.cfar_publisher.publish(points_to_cloud(detections.points(), header))
+            self.cfar_publisher.publish(points_to_cloud(self.pipeline.cfar_points(output.cube), header))
 
     def _publish_diagnostics(self) -> None:
         snapshot = self.monitor.snapshot()

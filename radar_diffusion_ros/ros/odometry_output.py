@@ -7,7 +7,7 @@ the radar's extrinsics (``base_to_radar``: the packaged ColoRadar ones, a ``base
 ``off``: the base is the radar frame); the covariance is the registration's (small_gicp's
 Gauss-Newton Hessian) for x, y and yaw, 1000 for the unobserved z, roll and pitch, and 1000 on every
 diagonal entry after a failed or diverged registration (the pose is then the motion prediction).
-With ``odometry_doppler`` the radar's ego-velocity from the Doppler of the frame's OS-CFAR detections
+With ``odometry_doppler`` the radar's ego-velocity from the Doppler of the frame's detections
 predicts the motion and is fused with the registration (:mod:`radar_diffusion_ros.odometry.registration`).
 """
 

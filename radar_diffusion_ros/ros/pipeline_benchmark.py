@@ -9,7 +9,7 @@ multistep (2 and 4 consistency steps, Heun-40 teacher) and our RAH vs the refere
 The paper preset's totals are checked against the 10 Hz budget (p50 <= 110 ms, p95 <= 130 ms).
 The default model is also timed with the node's optional odometry on (``publish_odometry``: small_gicp
 registration of each dense cloud after it is published, in the same worker thread, with the frame's
-OS-CFAR detections and Doppler ego-velocity fit of ``odometry_doppler``): its own column,
+detections and Doppler ego-velocity fit of ``odometry_doppler``): its own column,
 and the cloud's latency (total) with odometry on vs off.
 """
 
@@ -74,7 +74,7 @@ def time_pipeline(pipeline, frames, count, publish, warmup: int = 3, odometry=No
         total = time.perf_counter() - start
         if odometry is not None:  # as the node's default: with the Doppler ego-velocity of the frame
             t = time.perf_counter()
-            ego_velocity = pipeline.cfar.ego_velocity(pipeline.cfar.detections(output.cube))
+            ego_velocity = pipeline.cfar.ego_velocity(pipeline.cfar.velocity_detections(output.cube))
             odometry.update(output.points, 0.1 * (odometry.frames + 1), ego_velocity)  # stamped at 10 Hz
             odometry_s = time.perf_counter() - t
         if i >= warmup:
@@ -303,7 +303,7 @@ def _report_lines(header: str, results: dict, skipped: dict, ratios: dict) -> li
         on, off = results[ODOMETRY_ON], results[DEFAULT_MODEL_ROW]
         registration = stats_ms(on["odometry"])
         lines.append(
-            f"- odometry (publish_odometry, small_gicp after the publish, with odometry_doppler's OS-CFAR "
+            f"- odometry (publish_odometry, small_gicp after the publish, with odometry_doppler's "
             f"detections and ego-velocity fit): +{registration[0]:.1f} ms p50, "
             f"+{registration[1]:.1f} ms p95 of worker time per frame; the cloud's latency (total) "
             "{:.1f} / {:.1f} ms with it vs {:.1f} / {:.1f} ms without (p50 / p95). The frames alternate between "
