@@ -92,7 +92,7 @@ NODE_PARAMETERS = ParameterTable(
         Spec(
             "odometry_doppler",
             True,
-            "with publish_odometry: fuse the radar's ego-velocity, fitted to the Doppler of the frame's OS-CFAR "
+            "with publish_odometry: fuse the radar's ego-velocity, fitted to the Doppler of the frame's "
             "detections, into the registration (needs a static scene around the rig, mostly)",
         ),
         Spec(
