@@ -111,3 +111,12 @@ def test_doppler_sidelobes_of_a_strong_target_are_not_used_as_range_rates(detect
     assert np.any(used & far) and np.allclose(rates[used & far], 0.4, atol=0.01)
     assert np.sum(used & near) < 0.2 * np.sum(near)
     assert np.all(np.abs(np.rad2deg(detections.refined_azimuth_rad[used & near]) - 10.0) < 1.5)
+
+
+def test_frames_without_a_scene_give_no_ego_velocity(detector):
+    silent = np.zeros(WAVEFORM.cube_shape, dtype=np.complex64)
+    noise = point_scatterer_cube(CONFIG, [5.0], [0.0], 0.0, noise_std=5.0, rng=np.random.default_rng(6))
+    for cube in (silent, noise):
+        for detections in (detector.detections(cube), detector.velocity_detections(cube)):
+            assert detector.ego_velocity(detections) is None
+    assert len(detector.detections(silent).velocity_mask()) == 0
