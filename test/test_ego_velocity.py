@@ -10,7 +10,7 @@ from radar_diffusion_ros.radar.config import RadarConfig
 from radar_diffusion_ros.radar.ego_velocity import (
     EgoVelocityError,
     EgoVelocityParams,
-    doppler_bin_velocities_mps,
+    doppler_velocity_mps,
     estimate_ego_velocity,
 )
 from radar_diffusion_ros.radar.rah import RAHBuilder
@@ -21,7 +21,7 @@ WAVEFORM = CONFIG.waveform
 
 
 def test_doppler_bins_follow_the_waveform_resolution_and_unambiguous_velocity():
-    velocities = doppler_bin_velocities_mps(WAVEFORM.wavelength_m, WAVEFORM.chirp_loop_period_s, 128)
+    velocities = doppler_velocity_mps(np.arange(128), 128, WAVEFORM.wavelength_m, WAVEFORM.chirp_loop_period_s)
     # The ColoRadar waveform (DESIGN: 3 tx, 128 loops, 130 us chirps from 77 GHz): lambda / (2 * 128 * 390 us).
     lambda_m = 299_792_458.0 / 78e9  # about the ramp's centre frequency
     assert (
@@ -29,8 +29,10 @@ def test_doppler_bins_follow_the_waveform_resolution_and_unambiguous_velocity():
     )
     assert velocities[64] == pytest.approx(-WAVEFORM.max_velocity_mps) == pytest.approx(-lambda_m / 1.56e-3, rel=0.01)
     assert velocities[0] == 0 and velocities[-1] < 0
+    half_bins = doppler_velocity_mps(np.array([0.5, 127.5]), 128, WAVEFORM.wavelength_m, WAVEFORM.chirp_loop_period_s)
+    assert half_bins == pytest.approx([0.5 * velocities[1], -0.5 * velocities[1]])  # between bins, and wrapped
     with pytest.raises(EgoVelocityError):
-        doppler_bin_velocities_mps(WAVEFORM.wavelength_m, 0.0, 128)
+        doppler_velocity_mps(np.arange(128), 128, WAVEFORM.wavelength_m, 0.0)
 
 
 def test_a_static_world_gives_the_radar_velocity_despite_outliers():

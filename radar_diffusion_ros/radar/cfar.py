@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import ndimage
 
-from .ego_velocity import EgoVelocity, EgoVelocityParams, estimate_ego_velocity
+from .ego_velocity import EgoVelocity, EgoVelocityParams, doppler_velocity_mps, estimate_ego_velocity
 from .rah import RAHBuilder, steering_matrix
 
 
@@ -296,8 +296,7 @@ class CFARDetections:
         """Range rate of each detection (positive: receding), see :mod:`.ego_velocity`."""
         if not len(self):
             return np.zeros(0)
-        signed = (self.doppler_bin + self.doppler_fft_size / 2) % self.doppler_fft_size - self.doppler_fft_size / 2
-        return signed * wavelength_m / (2.0 * chirp_loop_period_s * self.doppler_fft_size)
+        return doppler_velocity_mps(self.doppler_bin, self.doppler_fft_size, wavelength_m, chirp_loop_period_s)
 
     def points(self) -> np.ndarray:
         """``(N, 4)`` float32 x, y, z (= 0), SNR dB; one point per (range, azimuth), as several

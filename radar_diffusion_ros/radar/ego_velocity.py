@@ -63,11 +63,14 @@ class EgoVelocity:
     detections: int
 
 
-def doppler_bin_velocities_mps(wavelength_m: float, chirp_loop_period_s: float, fft_size: int) -> np.ndarray:
-    """Radial velocity of each Doppler FFT bin (FFT order, not shifted); positive is receding."""
+def doppler_velocity_mps(
+    doppler_bin: np.ndarray, fft_size: int, wavelength_m: float, chirp_loop_period_s: float
+) -> np.ndarray:
+    """Radial velocity of (fractional) Doppler FFT bins in FFT order, wrapped to +-v_max; positive is receding."""
     if fft_size < 2 or not (wavelength_m > 0 and chirp_loop_period_s > 0):
         raise EgoVelocityError("Doppler bins need fft_size >= 2 and a positive wavelength and chirp loop period")
-    return np.fft.fftfreq(fft_size) * wavelength_m / (2.0 * chirp_loop_period_s)
+    signed = (np.asarray(doppler_bin, dtype=np.float64) + fft_size / 2) % fft_size - fft_size / 2
+    return signed * wavelength_m / (2.0 * chirp_loop_period_s * fft_size)
 
 
 def _fit(cos_sin: np.ndarray, radial_mps: np.ndarray) -> np.ndarray | None:
