@@ -122,3 +122,13 @@ def test_frames_without_a_scene_give_no_ego_velocity(detector):
         for detections in (detector.detections(cube), detector.velocity_detections(cube)):
             assert detector.ego_velocity(detections) is None
     assert len(detector.detections(silent).velocity_mask()) == 0
+
+
+def test_without_a_doppler_fft_the_ego_velocity_is_refused_clearly():
+    from radar_diffusion_ros.radar.cfar import CFARParamsError
+    from radar_diffusion_ros.radar.rah import RAHParams
+
+    detector = OSCFARDetector(RAHBuilder(CONFIG, params=RAHParams(tdm_compensation=False)))
+    cube = point_scatterer_cube(CONFIG, [5.0], [0.0], 300.0, [0.5], noise_std=2.0, rng=np.random.default_rng(7))
+    with pytest.raises(CFARParamsError, match="tdm_compensation"):
+        detector.ego_velocity(detector.velocity_detections(cube))

@@ -180,7 +180,10 @@ def run(args: argparse.Namespace) -> int:
         inputs=inputs,
         doppler=args.doppler,
     )
-    files = benchmark_and_report(sequences, runner, options, source, args.out, progress=not args.quiet)
+    try:
+        files = benchmark_and_report(sequences, runner, options, source, args.out, progress=not args.quiet)
+    except OdometryError as exc:
+        raise CliError(str(exc)) from None
     print(files["markdown"].read_text())
     print(f"wrote {args.out}/odometry.md, odometry.json, trajectories.png and the TUM files")
     return 0

@@ -21,7 +21,7 @@ from ..radar.cfar import OSCFARParams
 from ..radar.ego_velocity import EgoVelocityParams
 from ..subcell import POINT_PLACEMENTS, place_points
 from .backends import make_odometry
-from .registration import OdometryParams
+from .registration import OdometryError, OdometryParams
 from .scoring import GroundTruth, ScoringError, TrajectoryScore, score_trajectory
 from .sources import Sequence
 
@@ -93,6 +93,8 @@ def _pipeline(runner, sequence: Sequence, msg: RadarMessage, options: BenchmarkO
     )
     if options.cfar_params is not None:
         pipeline.cfar.params = options.cfar_params
+    if options.doppler and pipeline.builder.tdm_phase is None:
+        raise OdometryError("--doppler needs a Doppler FFT, but the model's RAH has tdm_compensation off")
     return pipeline
 
 

@@ -130,9 +130,7 @@ class OSCFARDetector:
         """Detections for the ego-velocity at a fraction of the cost: the same stages, but the
         range-Doppler noise is each range bin's median over Doppler (a static scene fills few Doppler
         bins of a range bin) instead of the 2-D rank filter (about 1 ms instead of 70 on 2 cores)."""
-        b = self.builder
-        snapshots = b.snapshots(b.range_profiles(cube))
-        rd = self.range_doppler_power(snapshots)
+        snapshots, rd = self._front_end(cube)
         noise = np.median(rd, axis=0, keepdims=True)
         return self._detections(snapshots, rd, rd > noise * self.params.rd_threshold_scale, self.params)
 
@@ -153,10 +151,14 @@ class OSCFARDetector:
         """
         return [d.points() for d in self._detect(cube, candidates)]
 
-    def _detect(self, cube: np.ndarray, candidates: list[OSCFARParams]) -> list[CFARDetections]:
+    def _front_end(self, cube: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Virtual-array snapshots ``[K, V, D]`` and the range-Doppler power map of a cube."""
         b = self.builder
-        snapshots = b.snapshots(b.range_profiles(cube))  # [K, V, D]
-        rd = self.range_doppler_power(snapshots)
+        snapshots = b.snapshots(b.range_profiles(cube))
+        return snapshots, self.range_doppler_power(snapshots)
+
+    def _detect(self, cube: np.ndarray, candidates: list[OSCFARParams]) -> list[CFARDetections]:
+        snapshots, rd = self._front_end(cube)
         noise_cache: dict[tuple, np.ndarray] = {}
         results = []
         for params in candidates:

@@ -140,6 +140,11 @@ class RadarDiffusionNode(Node):
             from .odometry_output import OdometryOutput
 
             self.odometry = OdometryOutput(self, NODE_OUTPUT_TOPICS["odometry"], p, self._publisher)
+            if self.odometry.doppler and self.pipeline.builder.tdm_phase is None:
+                raise StartupError(
+                    "odometry_doppler needs a Doppler FFT, but the model's RAH has tdm_compensation off: "
+                    "set odometry_doppler false"
+                )
         self.diagnostics = DiagnosticsPublisher(self, hardware_id=p.hardware_id or p.frame_id or "radar")
         stages = ("transport", "handoff") + STAGES + ("publish",) + (("odometry",) if self.odometry else ())
         self.monitor = StreamMonitor(stages)
