@@ -106,6 +106,7 @@ def test_benchmark_train_puts_fp32_and_bf16_side_by_side(capsys, monkeypatch):
     assert all(r["steps_per_s"] > 0 and r["n"] == 1 for r in result["rows"])
     table = format_table(result)
     assert "| small | " in table and "| fp32 |" in table and "| bf16 |" in table and "1.00 x" in table
+    assert all(r["gflop_per_s"] == pytest.approx(r["gflop_per_step"] / r["mean_s"]) for r in result["rows"])
     assert result["device"].count("CPUs") == 1  # the CPU model is named: the numbers depend on it
 
     # Without hardware bf16 the emulated row is left out by default, and the table says why.
@@ -117,6 +118,29 @@ def test_benchmark_train_puts_fp32_and_bf16_side_by_side(capsys, monkeypatch):
     assert [r["precision"] for r in run_benchmark_train(**kwargs)["rows"]] == ["fp32", "bf16"]
     assert cli_main(["benchmark-train", "--steps", "0"]) == 2
     assert "--steps must be >= 1" in capsys.readouterr().err
+
+
+def test_training_step_gflop_is_forward_and_backward_work_of_the_convolutions():
+    from radar_diffusion_ros.model.benchmark_train import training_step_gflop
+    from radar_diffusion_ros.model.edm import DiffusionConfig, EDMDenoiser
+    from radar_diffusion_ros.model.unet import UNet, preset_config
+
+    gflop = training_step_gflop("small", 2, SHAPE)
+    assert training_step_gflop("small", 4, SHAPE) == pytest.approx(2 * gflop, rel=1e-9)
+    # Hand count of the forward convolutions (2 x MACs); backward costs about twice the forward
+    # (input and weight gradients), attention and embeddings add a little.
+    net = UNet(preset_config("small", image_size=SHAPE[0]))
+    forward_flop = []
+
+    def count(module, _inputs, output):
+        k = module.kernel_size[0] * module.kernel_size[1]
+        forward_flop.append(2 * output.numel() * module.in_channels // module.groups * k)
+
+    for module in net.modules():
+        if isinstance(module, torch.nn.Conv2d):
+            module.register_forward_hook(count)
+    EDMDenoiser(net, DiffusionConfig())(torch.zeros(2, 1, *SHAPE), torch.ones(2), torch.zeros(2, 1, *SHAPE))
+    assert 2.7 < gflop / (sum(forward_flop) / 1e9) < 3.3
 
 
 def test_benchmark_train_variants_compute_the_same_loss_and_time_the_trainer_loop(dataset):

@@ -34,26 +34,19 @@ def parse_variant(variant: str) -> tuple[bool, bool]:
     return "compile" in variant, "channels_last" in variant
 
 
-def time_training_steps(
+def _training_step(
     preset: str,
     batch_size: int,
-    shape: tuple[int, int] = (128, 128),
-    precision: str = "fp32",
-    device: str | torch.device = "cpu",
-    steps: int = 3,
-    warmup: int = 1,
-    mode: str = "edm",
-    history_frames: int = 1,
-    num_scales: int = 40,
-    variant: str = "eager",
-    dropout: float | None = None,
-    losses: list | None = None,
-) -> list[float]:
-    """Seconds of each of ``steps`` training steps (``mode`` edm or cd) after ``warmup`` uncounted ones.
-
-    ``losses``, when given, receives the loss of one evaluation-mode forward before training.
-    """
-    device = torch.device(device)
+    shape: tuple[int, int],
+    precision: str,
+    device: torch.device,
+    mode: str,
+    history_frames: int,
+    num_scales: int,
+    variant: str,
+    dropout: float | None,
+):
+    """``(one_step(i), eval_loss())`` of one training set-up on random weights and data."""
     compiled, channels_last = parse_variant(variant)
     h, w = shape
     torch.manual_seed(0)
@@ -91,11 +84,12 @@ def time_training_steps(
                 forward, target_forward, teacher_forward, bev, rah, generator, num_scales
             )[0]
 
-    if losses is not None:
+    def eval_loss() -> float:
         model.eval()
         with torch.no_grad():
-            losses.append(float(loss_of(1)))
+            loss = float(loss_of(1))
         model.train()
+        return loss
 
     def one_step(i: int) -> None:
         loss = loss_of(100 + i)
@@ -106,6 +100,34 @@ def time_training_steps(
             torch.cuda.synchronize(device)
 
     model.train()
+    return one_step, eval_loss
+
+
+def time_training_steps(
+    preset: str,
+    batch_size: int,
+    shape: tuple[int, int] = (128, 128),
+    precision: str = "fp32",
+    device: str | torch.device = "cpu",
+    steps: int = 3,
+    warmup: int = 1,
+    mode: str = "edm",
+    history_frames: int = 1,
+    num_scales: int = 40,
+    variant: str = "eager",
+    dropout: float | None = None,
+    losses: list | None = None,
+) -> list[float]:
+    """Seconds of each of ``steps`` training steps (``mode`` edm or cd) after ``warmup`` uncounted ones.
+
+    ``losses``, when given, receives the loss of one evaluation-mode forward before training.
+    """
+    device = torch.device(device)
+    one_step, eval_loss = _training_step(
+        preset, batch_size, shape, precision, device, mode, history_frames, num_scales, variant, dropout
+    )
+    if losses is not None:
+        losses.append(eval_loss())
     seconds = []
     for i in range(warmup + steps):
         start = time.perf_counter()
@@ -113,6 +135,30 @@ def time_training_steps(
         if i >= warmup:
             seconds.append(time.perf_counter() - start)
     return seconds
+
+
+def training_step_gflop(
+    preset: str,
+    batch_size: int,
+    shape: tuple[int, int] = (128, 128),
+    mode: str = "edm",
+    history_frames: int = 1,
+    num_scales: int = 40,
+) -> float:
+    """Floating-point work of one training step in GFLOP, forward and backward (matmuls and convolutions).
+
+    Counted by torch's ``FlopCounterMode`` on an eager fp32 step on the CPU; the same for every
+    precision and variant, so ``GFLOP / s`` compares a measured step with what the CPU can do at peak.
+    """
+    from torch.utils.flop_counter import FlopCounterMode
+
+    one_step, _ = _training_step(
+        preset, batch_size, shape, "fp32", torch.device("cpu"), mode, history_frames, num_scales, "eager", None
+    )
+    counter = FlopCounterMode(display=False)
+    with counter:
+        one_step(0)
+    return counter.get_total_flops() / 1e9
 
 
 def time_trainer_loop(
@@ -194,6 +240,7 @@ def run_benchmark_train(
     rows = []
     for preset, batch in cases:
         parameters = count_parameters(UNet(preset_config(preset, image_size=shape[0])))
+        gflop = training_step_gflop(preset, batch, shape, mode)
         for precision in precisions_to_compare(dev, include_emulated):
             for variant in variants:
                 progress(f"timing {mode} steps: {preset} preset, batch {batch}, {precision}, {variant} ...")
@@ -217,6 +264,8 @@ def run_benchmark_train(
                         "max_s": float(seconds.max()),
                         "steps_per_s": float(1.0 / seconds.mean()),
                         "images_per_s": float(batch / seconds.mean()),
+                        "gflop_per_step": gflop,
+                        "gflop_per_s": float(gflop / seconds.mean()),
                         "loss": losses[0],
                         "n": len(seconds),
                     }
@@ -237,6 +286,7 @@ def run_benchmark_train(
                             "max_s": float(loop.max()),
                             "steps_per_s": float(1.0 / loop.mean()),
                             "images_per_s": float(batch / loop.mean()),
+                            "gflop_per_s": float(gflop / loop.mean()),
                             "n": len(loop),
                         }
                     )
@@ -280,18 +330,19 @@ def format_table(result: dict) -> str:
         f"{DROPOUT[result['mode']]}), {h} x {w}, {result['device']}, torch {result['torch']}; {result['steps']} timed "
         f"steps after {result['warmup']} warm-up (2 for compiled variants; native CPU bf16: "
         f"{'yes' if result['cpu_bf16'] else 'no'}); speed-up in images/s over eager fp32 of the preset; loss = one "
-        "evaluation-mode forward on the same batch and noise, relative to eager fp32:",
+        "evaluation-mode forward on the same batch and noise, relative to eager fp32; GFLOP = matmul and convolution "
+        "work of one step, forward and backward (torch's FlopCounterMode), to set against the CPU's peak:",
         "",
         "| preset | parameters | batch | precision | variant | loop | s / step (mean) | min - max s | steps / s "
-        "| images / s | speed-up | loss vs eager fp32 |",
-        "|---|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|",
+        "| images / s | GFLOP / step | GFLOP / s | speed-up | loss vs eager fp32 |",
+        "|---|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in result["rows"]:
         lines.append(
             f"| {r['preset']} | {r['parameters'] / 1e6:.2f} M | {r['batch_size']} | {r['precision']} | {r['variant']} "
             f"| {r.get('loop', 'bare step')} "
             f"| {r['mean_s']:.3f} | {r['min_s']:.3f} - {r['max_s']:.3f} | {r['steps_per_s']:.3g} | {r['images_per_s']:.3g} "
-            f"| {r['speed_up']:.2f} x | {100 * r['loss_vs_eager_fp32']:+.2f} % |"
+            f"| {r['gflop_per_step']:.1f} | {r['gflop_per_s']:.1f} | {r['speed_up']:.2f} x | {100 * r['loss_vs_eager_fp32']:+.2f} % |"
         )
     lines += [f"\nskipped: {reason} (--include-emulated times it anyway)" for reason in result.get("skipped", [])]
     return "\n".join(lines)
