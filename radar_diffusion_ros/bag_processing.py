@@ -238,7 +238,7 @@ class _OutputBag:
             )
             self.writer.write(self.scans, timestamp, store.serialize_cdr(message, "sensor_msgs/msg/LaserScan"))
         if self.cfar is not None:
-            cloud = write_points(store, pipeline.cfar_points(result.cube), header)
+            cloud = write_points(store, pipeline.cfar_points(result), header)
             self.writer.write(self.cfar, timestamp, store.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2"))
 
     def close(self) -> None:

@@ -19,6 +19,7 @@ from .occupancy import occupied_cells
 from .radar.adc import RadarFrameError, frame_from_message, samples_to_cube
 from .radar.cfar import OSCFARDetector
 from .radar.config import RadarConfig, Waveform
+from .radar.ego_velocity import EgoVelocity, EgoVelocityParams
 from .radar.orientation import model_mounting_mismatch
 from .radar.rah import RAHBuilder, RAHParams
 from .scan import Scan, scan_from_bev
@@ -73,6 +74,9 @@ class PipelineOutput:
     frame_id: str
     timings_s: dict[str, float] = field(default_factory=dict)
     cube: np.ndarray | None = None  # the decoded frame, e.g. for the OS-CFAR baseline
+    snapshots: np.ndarray | None = (
+        None  # its virtual-array snapshots [K, V, D], shared with OS-CFAR and the ego-velocity
+    )
     settings: PipelineSettings | None = None  # the settings this frame was processed with
     occupied: np.ndarray | None = None  # the cells the points came from (bool [H, W]), reused by the scan
     frame_interval_s: float | None = None  # stamp difference to the previous frame processed (None: first, or a gap)
@@ -173,7 +177,7 @@ class RadarPipeline:
         settings = self.settings
         timings = {}
         t0 = time.perf_counter()
-        rah = self.builder(cube)
+        rah, snapshots = self.builder.rah_and_snapshots(cube)
         t1 = time.perf_counter()
         prediction = self.runner.predict(
             self.model_input(rah), num_steps=settings.num_steps, num_samples=settings.num_samples
@@ -193,6 +197,7 @@ class RadarPipeline:
             frame_id=frame_id,
             timings_s=timings,
             cube=cube,
+            snapshots=snapshots,
             settings=settings,
             frame_interval_s=interval_s if interval_s is not None and 0 < interval_s <= MAX_SCAN_INTERVAL_S else None,
         )
@@ -216,9 +221,13 @@ class RadarPipeline:
             occupied=output.occupied,
         )
 
-    def cfar_points(self, cube: np.ndarray) -> np.ndarray:
+    def cfar_points(self, output: PipelineOutput) -> np.ndarray:
         """The OS-CFAR baseline cloud of a frame (tens of ms: run it after publishing the dense cloud)."""
-        return self.cfar.detect(cube)
+        return self.cfar.detect(output.cube, output.snapshots)
+
+    def ego_velocity(self, output: PipelineOutput, params: EgoVelocityParams | None = None) -> EgoVelocity | None:
+        """The radar's planar velocity from the frame's Doppler (None: no estimate), on the RAH's snapshots."""
+        return self.cfar.ego_velocity(self.cfar.velocity_detections(output.cube, output.snapshots), params)
 
     def points_from_prediction(
         self, prediction, settings: PipelineSettings | None = None

@@ -132,3 +132,30 @@ def test_without_a_doppler_fft_the_ego_velocity_is_refused_clearly():
     cube = point_scatterer_cube(CONFIG, [5.0], [0.0], 300.0, [0.5], noise_std=2.0, rng=np.random.default_rng(7))
     with pytest.raises(CFARParamsError, match="tdm_compensation"):
         detector.ego_velocity(detector.velocity_detections(cube))
+
+
+def test_pipeline_shares_the_rah_snapshots_with_os_cfar_and_the_ego_velocity(tmp_path):
+    """The node's OS-CFAR cloud and ego-velocity come from the RAH's snapshots, not a second front end."""
+    from node_helpers import export_tiny_model
+
+    from radar_diffusion_ros.model.runner import load_runner
+    from radar_diffusion_ros.pipeline import RadarPipeline
+
+    pipeline = RadarPipeline(load_runner(export_tiny_model(tmp_path / "tiny.onnx")), CONFIG)
+    rng = np.random.default_rng(4)
+    velocity = np.array([0.8, -0.3])
+    azimuth = np.deg2rad(np.linspace(-55, 55, 21))
+    radial = -(velocity[0] * np.cos(azimuth) + velocity[1] * np.sin(azimuth))
+    cube = point_scatterer_cube(
+        CONFIG, rng.uniform(2.0, 12.0, azimuth.size), azimuth, 300.0, radial, noise_std=2.0, rng=rng
+    )
+    output = pipeline.process_cube(cube, stamp_s=1.0)
+    assert output.snapshots is not None
+    np.testing.assert_array_equal(output.rah, pipeline.builder(cube))
+    np.testing.assert_array_equal(pipeline.cfar_points(output), pipeline.cfar.detect(cube))
+    estimate = pipeline.ego_velocity(output)
+    alone = pipeline.cfar.ego_velocity(pipeline.cfar.velocity_detections(cube))
+    np.testing.assert_array_equal(estimate.velocity_mps, alone.velocity_mps)
+    assert np.allclose(estimate.velocity_mps, velocity, atol=0.03)
+    with pytest.raises(ValueError, match="cube or its snapshots"):
+        pipeline.cfar.detect(None)

@@ -123,10 +123,10 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
                     placement = name.split("_", 1)[1]
                     clouds[name] = place_points(pipeline.grid, output.occupied, output.bev, output.bev, placement)
             if "cfar" in names:
-                clouds["cfar"] = pipeline.cfar_points(output.cube)
+                clouds["cfar"] = pipeline.cfar_points(output)
             ego = None
             if options.doppler:  # as the node: the cheaper detections made for it
-                ego = pipeline.cfar.ego_velocity(pipeline.cfar.velocity_detections(output.cube), options.ego_velocity)
+                ego = pipeline.ego_velocity(output, options.ego_velocity)
             radar_frames += 1
             doppler_frames += ego is not None
             for name, points in clouds.items():

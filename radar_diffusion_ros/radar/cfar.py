@@ -118,19 +118,23 @@ class OSCFARDetector:
         noise = np.partition(training, order, axis=-1)[..., order]
         return (magnitudes > noise * p.az_threshold_scale) & self.angle_valid[None, :]
 
-    def detect(self, cube: np.ndarray) -> np.ndarray:
-        """OS-CFAR points ``(N, 4)`` float32: x, y, z (= 0) in metres and SNR in dB."""
-        return self.detections(cube).points()
+    def detect(self, cube: np.ndarray | None, snapshots: np.ndarray | None = None) -> np.ndarray:
+        """OS-CFAR points ``(N, 4)`` float32: x, y, z (= 0) in metres and SNR in dB.
 
-    def detections(self, cube: np.ndarray) -> CFARDetections:
+        ``snapshots``: the cube's virtual-array snapshots when the caller has them already (the
+        RAH builder's, :meth:`RAHBuilder.rah_and_snapshots`); the cube is then not read.
+        """
+        return self.detections(cube, snapshots).points()
+
+    def detections(self, cube: np.ndarray | None, snapshots: np.ndarray | None = None) -> CFARDetections:
         """Every detection with its Doppler; ``.points()`` is :meth:`detect`'s cloud."""
-        return self._detect(cube, [self.params])[0]
+        return self._detect(cube, [self.params], snapshots)[0]
 
-    def velocity_detections(self, cube: np.ndarray) -> CFARDetections:
+    def velocity_detections(self, cube: np.ndarray | None, snapshots: np.ndarray | None = None) -> CFARDetections:
         """Detections for the ego-velocity at a fraction of the cost: the same stages, but the
         range-Doppler noise is each range bin's median over Doppler (a static scene fills few Doppler
         bins of a range bin) instead of the 2-D rank filter (about 1 ms instead of 70 on 2 cores)."""
-        snapshots, rd = self._front_end(cube)
+        snapshots, rd = self._front_end(cube, snapshots)
         noise = np.median(rd, axis=0, keepdims=True)
         return self._detections(snapshots, rd, rd > noise * self.params.rd_threshold_scale, self.params)
 
@@ -151,14 +155,18 @@ class OSCFARDetector:
         """
         return [d.points() for d in self._detect(cube, candidates)]
 
-    def _front_end(self, cube: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Virtual-array snapshots ``[K, V, D]`` and the range-Doppler power map of a cube."""
-        b = self.builder
-        snapshots = b.snapshots(b.range_profiles(cube))
+    def _front_end(self, cube: np.ndarray | None, snapshots: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Virtual-array snapshots ``[K, V, D]`` (of the cube unless given) and the range-Doppler power map."""
+        if snapshots is None:
+            if cube is None:
+                raise ValueError("give the cube or its snapshots")
+            snapshots = self.builder.snapshots(self.builder.range_profiles(cube))
         return snapshots, self.range_doppler_power(snapshots)
 
-    def _detect(self, cube: np.ndarray, candidates: list[OSCFARParams]) -> list[CFARDetections]:
-        snapshots, rd = self._front_end(cube)
+    def _detect(
+        self, cube: np.ndarray | None, candidates: list[OSCFARParams], snapshots: np.ndarray | None = None
+    ) -> list[CFARDetections]:
+        snapshots, rd = self._front_end(cube, snapshots)
         noise_cache: dict[tuple, np.ndarray] = {}
         results = []
         for params in candidates:

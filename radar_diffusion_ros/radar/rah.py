@@ -248,7 +248,10 @@ class RAHBuilder:
 
     def power(self, cube: np.ndarray) -> np.ndarray:
         """Un-normalised RAH power on the grid ``[range row, azimuth column]``."""
-        snapshots = self.snapshots(self.range_profiles(cube))
+        return self.power_from_snapshots(self.snapshots(self.range_profiles(cube)))
+
+    def power_from_snapshots(self, snapshots: np.ndarray) -> np.ndarray:
+        """:meth:`power` from the cube's virtual-array snapshots (:meth:`snapshots`)."""
         return self.range_resample @ self.beam_power(self.covariance(snapshots))
 
     def normalize(self, power: np.ndarray) -> np.ndarray:
@@ -264,6 +267,11 @@ class RAHBuilder:
 
     def __call__(self, cube: np.ndarray) -> np.ndarray:
         return self.normalize(self.power(cube))
+
+    def rah_and_snapshots(self, cube: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The RAH and the snapshots it was built from, for detectors that share the front end."""
+        snapshots = self.snapshots(self.range_profiles(cube))
+        return self.normalize(self.power_from_snapshots(snapshots)), snapshots
 
     def accepts(self, waveform: Waveform) -> bool:
         return self.config.waveform.same_frame_layout(waveform)

@@ -308,11 +308,11 @@ class RadarDiffusionNode(Node):
             start = time.perf_counter()
             ego_velocity = None
             if self.odometry.doppler:
-                ego_velocity = self.pipeline.cfar.ego_velocity(self.pipeline.cfar.velocity_detections(output.cube))
+                ego_velocity = self.pipeline.ego_velocity(output)
             self.odometry.update(output.points, header, ego_velocity)
             self.monitor.record_stage("odometry", time.perf_counter() - start)
         if self.cfar_publisher.enabled:
-            self.cfar_publisher.publish(points_to_cloud(self.pipeline.cfar_points(output.cube), header))
+            self.cfar_publisher.publish(points_to_cloud(self.pipeline.cfar_points(output), header))
 
     def _publish_diagnostics(self) -> None:
         snapshot = self.monitor.snapshot()
