@@ -159,3 +159,26 @@ def test_pipeline_shares_the_rah_snapshots_with_os_cfar_and_the_ego_velocity(tmp
     assert np.allclose(estimate.velocity_mps, velocity, atol=0.03)
     with pytest.raises(ValueError, match="cube or its snapshots"):
         pipeline.cfar.detect(None)
+
+
+def test_moving_objects_in_a_static_scene_do_not_pull_the_ego_velocity(detector):
+    """People or vehicles crossing the scene (a third of the returns, stronger than the walls) are outliers."""
+    rng = np.random.default_rng(8)
+    velocity = np.array([0.9, -0.2])
+    static_azimuth = np.deg2rad(np.linspace(-58, 58, 24))
+    static_radial = -(velocity[0] * np.cos(static_azimuth) + velocity[1] * np.sin(static_azimuth))
+    mover_azimuth = np.deg2rad([-40.0, -12.0, 3.0, 22.0, 35.0, 50.0])
+    mover_radial = static_radial.mean() + rng.choice([-1.0, 1.0], 6) * rng.uniform(0.6, 1.5, 6)
+    cube = point_scatterer_cube(
+        CONFIG,
+        np.concatenate([rng.uniform(3.0, 12.0, 24), rng.uniform(2.5, 8.0, 6)]),
+        np.concatenate([static_azimuth, mover_azimuth]),
+        np.concatenate([np.full(24, 300.0), np.full(6, 900.0)]),
+        np.concatenate([static_radial, mover_radial]),
+        noise_std=2.0,
+        rng=rng,
+    )
+    for detections in (detector.detections(cube), detector.velocity_detections(cube)):
+        estimate = detector.ego_velocity(detections)
+        assert np.allclose(estimate.velocity_mps, velocity, atol=0.05)
+        assert estimate.inliers < 0.95 * estimate.detections  # the movers were found and left out
