@@ -203,6 +203,33 @@ def ground_truth_of(poses, stamps) -> GroundTruth:
     return GroundTruth(np.asarray(stamps), [t.translation for t in transforms], [t.quaternion for t in transforms])
 
 
+def test_the_doppler_floor_integrates_the_doppler_along_the_true_heading():
+    """The reference every Doppler-fused radar input shares: exact velocities give the path back,
+    a 10 % velocity scale error gives 0.1 m/m, and a frame without an estimate keeps the last one."""
+    from radar_diffusion_ros.odometry.benchmark import BenchmarkOptions, doppler_floor_track
+
+    truth = base_path(40)
+    stamps = 100.0 + 0.1 * np.arange(40)
+    gt = ground_truth_of(truth, stamps)
+    noise = np.diag([1e-4, 1e-4])
+    exact = [(t, EgoVelocity(v, noise, 50, 60)) for t, v in zip(stamps, radar_velocities(truth))]
+    exact[20] = (stamps[20], None)
+    track = doppler_floor_track(exact, gt, stamps[0], BASE_TO_RADAR)
+    assert len(track.poses) == 40 and set(track.statuses) == {OK}
+    final_truth = np.linalg.inv(truth[0]) @ truth[-1]
+    assert np.allclose(track.poses[-1][:2, 3], final_truth[:2, 3], atol=0.03)
+    assert np.allclose(track.poses[-1][:2, :2], final_truth[:2, :2], atol=1e-9)  # the heading is the truth's
+    scaled = [(t, EgoVelocity(1.1 * v, noise, 50, 60)) for t, v in zip(stamps, radar_velocities(truth))]
+    score = score_trajectory(*_track_args(doppler_floor_track(scaled, gt, stamps[0], BASE_TO_RADAR)), gt, stamps[0])
+    assert score.rpe_trans_m_per_m == pytest.approx(0.1, abs=0.02) and score.rpe_rot_deg_per_m < 1e-6
+    with pytest.raises(OdometryError, match="needs the Doppler"):
+        BenchmarkOptions(doppler=False, doppler_floor=True)
+
+
+def _track_args(track):
+    return track.stamps_s, track.poses, track.statuses
+
+
 def test_scores_of_perfect_offset_and_scaled_trajectories():
     truth = base_path(60)
     stamps = 50.0 + 0.1 * np.arange(60)
@@ -349,6 +376,11 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
     assert "reanchor_after_frames must be >= 0" in capsys.readouterr().err
     assert main([*args, "--doppler-gate", "0", "--out", str(out)]) == 2
     assert "doppler_gate must be a positive number" in capsys.readouterr().err
+    assert main([*args, "--no-doppler", "--doppler-floor", "--out", str(out)]) == 2
+    assert "needs the Doppler ego-velocity" in capsys.readouterr().err
+    assert main([*args, "--inputs", "cfar", "--doppler-floor", "--out", str(out / "floor"), "--quiet"]) == 0
+    floor = json.loads((out / "floor" / "odometry.json").read_text())["sequences"][0]["scores"]
+    assert set(floor) == {"cfar", "doppler_floor"} and floor["doppler_floor"]["ate_se2_m"] < 0.1
     assert main([*args, "--no-doppler", "--inputs", "dense", "--out", str(out / "plain"), "--quiet"]) == 0
     plain = json.loads((out / "plain" / "odometry.json").read_text())
     assert plain["doppler"] is False and plain["sequences"][0]["doppler_ego_velocity_share"] == 0.0

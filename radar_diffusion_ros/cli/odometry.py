@@ -75,6 +75,12 @@ def _add_registration_options(parser: argparse.ArgumentParser) -> None:
         help="fuse the radar's Doppler ego-velocity into the dense and OS-CFAR odometry (default: %(default)s)",
     )
     parser.add_argument(
+        "--doppler-floor",
+        action="store_true",
+        help="also score the Doppler velocity integrated along the true heading (no registration): the "
+        "translation error every radar input shares",
+    )
+    parser.add_argument(
         "--doppler-gate",
         type=float,
         default=defaults.doppler_gate,
@@ -171,16 +177,17 @@ def run(args: argparse.Namespace) -> int:
         cfar = parse_cfar_params(args.cfar_params)[0] if args.cfar_params else None
     except EvaluationError as exc:
         raise CliError(str(exc)) from None
-    options = BenchmarkOptions(
-        odometry=odometry,
-        point_placement=args.point_placement,
-        compare_placements=args.compare_placements,
-        threshold=args.threshold,
-        cfar_params=cfar,
-        inputs=inputs,
-        doppler=args.doppler,
-    )
     try:
+        options = BenchmarkOptions(
+            odometry=odometry,
+            point_placement=args.point_placement,
+            compare_placements=args.compare_placements,
+            threshold=args.threshold,
+            cfar_params=cfar,
+            inputs=inputs,
+            doppler=args.doppler,
+            doppler_floor=args.doppler_floor,
+        )
         files = benchmark_and_report(sequences, runner, options, source, args.out, progress=not args.quiet)
     except OdometryError as exc:
         raise CliError(str(exc)) from None

@@ -7,6 +7,9 @@ learns to predict, the upper bound). Each input feeds its own :class:`ScanOdomet
 settings, in the radar frame with the rig's extrinsics; the dense and OS-CFAR trajectories are
 stamped at the radar frames, the LiDAR's at its scans. ``dense_centre`` / ``dense_subcell`` are the
 dense cloud with the other point placement, from the same model output (``compare_placements``).
+``doppler_floor`` is no registration at all: the Doppler ego-velocity integrated along the
+ground-truth heading, i.e. the translation error that every radar input fusing the Doppler shares
+(the part of the dense/OS-CFAR ratio that no cloud can change).
 """
 
 from __future__ import annotations
@@ -21,11 +24,12 @@ from ..radar.cfar import OSCFARParams
 from ..radar.ego_velocity import EgoVelocityParams
 from ..subcell import POINT_PLACEMENTS, place_points
 from .backends import make_odometry
-from .registration import OdometryError, OdometryParams
+from .registration import OK, OdometryError, OdometryParams, se2, se2_from
 from .scoring import GroundTruth, ScoringError, TrajectoryScore, score_trajectory
 from .sources import Sequence
 
 INPUTS = ("dense", "cfar", "lidar")
+DOPPLER_FLOOR = "doppler_floor"
 
 
 @dataclass
@@ -38,6 +42,11 @@ class BenchmarkOptions:
     inputs: tuple[str, ...] = INPUTS
     doppler: bool = True  # the radar inputs' odometry uses the Doppler ego-velocity (radar/ego_velocity.py)
     ego_velocity: EgoVelocityParams = field(default_factory=EgoVelocityParams)
+    doppler_floor: bool = False  # also the DOPPLER_FLOOR track (needs doppler)
+
+    def __post_init__(self) -> None:
+        if self.doppler_floor and not self.doppler:
+            raise OdometryError("the Doppler floor needs the Doppler ego-velocity (--doppler)")
 
     def input_names(self) -> list[str]:
         names = list(self.inputs)
@@ -108,6 +117,7 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
     tracks = {name: Track() for name in names}
     poses: list[PoseMessage] = []
     doppler_frames = radar_frames = 0
+    ego_log: list = []
     pipeline = None
     bev = None
     for msg in sequence.messages():
@@ -117,7 +127,7 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
             pipeline = pipeline or _pipeline(runner, sequence, msg, options)
             stamp_s = msg.stamp_ns * 1e-9
             output = pipeline.process_samples(msg.samples, stamp_s, msg.frame_id)
-            clouds = {"dense": output.points}
+            clouds = {"dense": output.points} if "dense" in names else {}
             for name in names:
                 if name.startswith("dense_"):  # the same cells, the other placement
                     placement = name.split("_", 1)[1]
@@ -129,6 +139,7 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
                 ego = pipeline.ego_velocity(output, options.ego_velocity)
             radar_frames += 1
             doppler_frames += ego is not None
+            ego_log.append((stamp_s, ego))
             for name, points in clouds.items():
                 tracks[name].add(odometries[name].update(points, stamp_s, ego), len(points))
             if progress is not None:
@@ -154,6 +165,8 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
         doppler_rejected={name: o.doppler_rejected for name, o in odometries.items()},
     )
     origin = result.origin_s
+    if options.doppler and options.doppler_floor and ego_log and np.isfinite(origin):
+        tracks[DOPPLER_FLOOR] = doppler_floor_track(ego_log, ground_truth, origin, sequence.rig.base_to_radar)
     for name, track in tracks.items():
         try:
             result.scores[name] = score_trajectory(track.stamps_s, track.poses, track.statuses, ground_truth, origin)
@@ -161,6 +174,42 @@ def run_sequence(sequence: Sequence, runner, options: BenchmarkOptions, progress
             result.scores[name] = None
             result.errors[name] = str(exc)
     return result
+
+
+def doppler_floor_track(ego_log, ground_truth: GroundTruth, origin_s: float, base_to_radar) -> Track:
+    """The radar's Doppler velocity integrated along its ground-truth heading (no registration).
+
+    As :class:`ScanOdometry` steps with the Doppler: the radar frame moves by ``R(dyaw / 2) v dt``
+    between frames, ``dyaw`` the true heading change; a frame without an estimate keeps the last
+    velocity. Poses are the base's in the odometry frame (the base at ``origin_s``).
+    """
+    to_radar = base_to_radar.as_matrix()
+    to_base = np.linalg.inv(to_radar)
+    origin = ground_truth.pose(origin_s).inverse()
+    track = Track()
+    pose = last_stamp = last_yaw = None
+    velocity = np.zeros(2)
+    for stamp_s, ego in ego_log:
+        if not (stamp_s >= origin_s and ground_truth.covers(stamp_s)):
+            continue
+        true_radar = se2(to_base @ (origin @ ground_truth.pose(stamp_s)).as_matrix() @ to_radar)
+        yaw = float(np.arctan2(true_radar[1, 0], true_radar[0, 0]))
+        if ego is not None:
+            velocity = np.asarray(ego.velocity_mps, dtype=np.float64)[:2]
+        if pose is None:
+            pose = true_radar
+        else:
+            turn = float(np.arctan2(np.sin(yaw - last_yaw), np.cos(yaw - last_yaw)))
+            step = se2_from(0.0, 0.0, 0.5 * turn)[:2, :2] @ velocity * (stamp_s - last_stamp)
+            x, y = pose[:2, 3] + pose[:2, :2] @ step
+            pose = se2_from(x, y, yaw)
+        last_stamp, last_yaw = stamp_s, yaw
+        track.stamps_s.append(stamp_s)
+        track.poses.append(to_radar @ pose @ to_base)
+        track.statuses.append(OK)
+        track.points.append(0)
+        track.registration_s.append(0.0)
+    return track
 
 
 def run_benchmark(sequences: list[Sequence], runner, options: BenchmarkOptions, progress: bool = True):

@@ -40,6 +40,7 @@ COLOURS = {
     "lidar": "tab:green",
     "dense_centre": "tab:orange",
     "dense_subcell": "tab:purple",
+    "doppler_floor": "tab:gray",
 }
 
 
