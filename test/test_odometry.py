@@ -379,8 +379,10 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
     assert main([*args, "--no-doppler", "--doppler-floor", "--out", str(out)]) == 2
     assert "needs the Doppler ego-velocity" in capsys.readouterr().err
     assert main([*args, "--inputs", "cfar", "--doppler-floor", "--out", str(out / "floor"), "--quiet"]) == 0
-    floor = json.loads((out / "floor" / "odometry.json").read_text())["sequences"][0]["scores"]
+    floor_record = json.loads((out / "floor" / "odometry.json").read_text())
+    floor = floor_record["sequences"][0]["scores"]
     assert set(floor) == {"cfar", "doppler_floor"} and floor["doppler_floor"]["ate_se2_m"] < 0.1
+    assert floor_record["targets"] == []  # no dense input: no verdict rather than "NOT met"
     assert main([*args, "--no-doppler", "--inputs", "dense", "--out", str(out / "plain"), "--quiet"]) == 0
     plain = json.loads((out / "plain" / "odometry.json").read_text())
     assert plain["doppler"] is False and plain["sequences"][0]["doppler_ego_velocity_share"] == 0.0

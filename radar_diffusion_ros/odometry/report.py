@@ -84,11 +84,13 @@ def _lidar_registers(result: SequenceResult) -> bool:
 
 
 def targets(summary: dict[str, dict[str, dict[str, float]]]) -> list[dict]:
-    """The issue's two targets for each group, with the ratios."""
+    """The issue's two targets for each group where both inputs ran, with the ratios."""
     rows = []
     for group, by_input in summary.items():
         dense = by_input.get("dense", {}).get("rpe_trans_m_per_m", math.nan)
         for other, limit in (("cfar", TARGET_VS_CFAR), ("lidar", TARGET_VS_LIDAR)):
+            if "dense" not in by_input or other not in by_input:  # an input not run (--inputs): no verdict
+                continue
             value = by_input.get(other, {}).get("rpe_trans_m_per_m", math.nan)
             ratio = dense / value if value and math.isfinite(value) and math.isfinite(dense) else math.nan
             rows.append(
