@@ -6,7 +6,7 @@
   <description>
     Dense LiDAR-like point clouds from a single-chip TI mmWave radar (AWR1843 + DCA1000EVM):
     range-azimuth heatmaps from raw ADC frames, a one-step consistency model distilled from an EDM
-    diffusion model (onnxruntime), PointCloud2 on dense_points with timing diagnostics,
+    diffusion model (onnxruntime), PointCloud2 on radar/dense_points with timing diagnostics,
     a DCA1000 bridge, ColoRadar bag replay and the training/evaluation tools.
   </description>
   <maintainer email="maintainers@radar-diffusion-ros.dev">radar_diffusion_ros maintainers</maintainer>
