@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
-from node_helpers import InProcessNode, default_model, wait_until
+from node_helpers import InProcessNode, ProbeNode, default_model, wait_until
 
 from radar_diffusion_ros.sim.sources import SimulationPlan, simulate_recordings
 
@@ -36,38 +35,7 @@ def ground_truth(bag):
     )
 
 
-class Probe:
-    """Odometry and /tf of the node, in a context of its own."""
-
-    def __init__(self):
-        import rclpy
-        from dca1000_device.msg import RadarCubeMsg  # noqa: F401 - the message package is built
-        from nav_msgs.msg import Odometry
-        from tf2_msgs.msg import TFMessage
-
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("odometry_probe", context=self.context)
-        self.odometry, self.tf = [], []
-        self.node.create_subscription(Odometry, "/radar/odometry", self.odometry.append, 100)
-        self.node.create_subscription(TFMessage, "/tf", self.tf.append, 100)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin(self, seconds: float) -> None:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        import rclpy
-
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-
-def replay_in_lock_step(bag, probe: Probe, frame_timeout_s: float = 120.0) -> int:
+def replay_in_lock_step(bag, probe: ProbeNode, odometry: list, frame_timeout_s: float = 120.0) -> int:
     """The bag's radar frames on the node's input, each one after the odometry of the one before.
 
     In lock step rather than at a rate (bag_replay): a loaded machine slows the node down, and a
@@ -84,20 +52,16 @@ def replay_in_lock_step(bag, probe: Probe, frame_timeout_s: float = 120.0) -> in
         publisher = probe.node.create_publisher(
             cls, RADAR_TOPIC, QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE)
         )
-        deadline = time.monotonic() + 60
-        while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
-            probe.spin(0.1)
+        probe.spin_until(lambda: publisher.get_subscription_count() >= 1, 60)
         assert publisher.get_subscription_count() >= 1, "the node's input is not subscribed"
-        probe.spin(0.5)  # let the reliable endpoints finish matching
+        probe.spin_for(0.5)  # let the reliable endpoints finish matching
         sent = 0
         for _topic, _type, _stamp, message in reader.messages([RADAR_TOPIC]):
             publisher.publish(to_rclpy(message, cls))
             sent += 1
-            deadline = time.monotonic() + frame_timeout_s
-            while len(probe.odometry) < sent and time.monotonic() < deadline:
-                probe.spin(0.05)
-            assert len(probe.odometry) == sent, f"no odometry for radar frame {sent} within {frame_timeout_s:g} s"
-    probe.spin(1.0)  # the last transforms
+            probe.spin_until(lambda n=sent: len(odometry) >= n, frame_timeout_s)
+            assert len(odometry) == sent, f"no odometry for radar frame {sent} within {frame_timeout_s:g} s"
+    probe.spin_for(1.0)  # the last transforms
     return sent
 
 
@@ -108,22 +72,27 @@ def test_replayed_moving_bag_gives_odometry_that_follows_the_ground_truth(moving
 
     default_model()
     node = InProcessNode(publish_odometry=True, publish_odom_tf=True)
-    probe = Probe()
+    from dca1000_device.msg import RadarCubeMsg  # noqa: F401 - the message package is built
+    from nav_msgs.msg import Odometry
+    from tf2_msgs.msg import TFMessage
+
+    probe = ProbeNode("odometry_probe")
     try:
+        messages = probe.collect(Odometry, "/radar/odometry", 100)
+        transforms = probe.collect(TFMessage, "/tf", 100)
         assert node.node.odometry.topic_name == "/radar/odometry"
         assert wait_until(lambda: probe.node.count_publishers("/radar/odometry") > 0, 60)
-        sent = replay_in_lock_step(moving_bag, probe)
+        sent = replay_in_lock_step(moving_bag, probe, messages)
     finally:
         probe.close()
         node.close()
 
     assert sent == FRAMES
-    messages = probe.odometry
     assert len(messages) == FRAMES, f"{len(messages)} odometry messages for {FRAMES} radar frames"
     assert {m.header.frame_id for m in messages} == {"odom"} and {m.child_frame_id for m in messages} == {"base_link"}
     stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in messages])
     assert np.all(np.diff(stamps) > 0)
-    ours = [t for msg in probe.tf for t in msg.transforms if t.child_frame_id == "base_link"]
+    ours = [t for msg in transforms for t in msg.transforms if t.child_frame_id == "base_link"]
     assert len(ours) == FRAMES and {t.header.frame_id for t in ours} == {"odom"}
     for msg in messages:
         covariance = np.asarray(msg.pose.covariance).reshape(6, 6)
