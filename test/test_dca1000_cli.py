@@ -63,3 +63,9 @@ def test_benchmark_prints_the_sustained_rate(capsys):
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "sustained: " in out and "frames/s" in out and "MB/s without loss" in out
+    assert main(["benchmark-dca1000", "--rates", "0"]) == 2
+    assert "--rates and --seconds must be positive" in capsys.readouterr().err
+    assert main(["benchmark-dca1000", "--rates", "ten"]) == 2
+    assert "expected numbers separated by commas" in capsys.readouterr().err
+    assert main(["benchmark-dca1000", "--cfg", "no_such.cfg", "--rates", "20"]) == 2
+    assert "no_such.cfg" in capsys.readouterr().err
