@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..model.providers import PROVIDERS_HELP
 from . import CliError
-from .options import add_array_orientation
+from .options import add_array_orientation, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -149,18 +149,7 @@ def run(args: argparse.Namespace) -> int:
     if not inputs or set(inputs) - set(INPUTS):
         raise CliError(f"--inputs: choose from {', '.join(INPUTS)}")
     try:
-        odometry = OdometryParams(
-            backend=args.backend,
-            method=args.method,
-            voxel_m=args.voxel_m,
-            max_correspondence_m=args.max_correspondence_m,
-            map_frames=args.map_frames,
-            extrude_m=args.extrude_m,
-            kiss_voxel_m=args.kiss_voxel_m,
-            reanchor_after_frames=args.reanchor_after_frames,
-            doppler_gate=args.doppler_gate,
-            registration_floor_m=args.registration_floor_m,
-        )
+        odometry = settings_from_args(OdometryParams, args)
         make_odometry(odometry)  # the library is installed
     except OdometryError as exc:
         raise CliError(str(exc)) from None
