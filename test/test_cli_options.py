@@ -83,3 +83,33 @@ def test_an_interrupted_simulate_records_only_what_its_recordings_hold(tmp_path,
     manifest = json.loads((done / MANIFEST).read_text())
     assert manifest["complete"] is True and manifest["frames"] == 2
     assert [s["frames"] for s in manifest["sequences"]] == [2]
+
+
+def test_field_options_take_type_and_default_from_the_settings_dataclass():
+    import argparse
+    import dataclasses
+
+    from radar_diffusion_ros.cli.options import add_field_options, settings_from_args
+    from radar_diffusion_ros.odometry.registration import OdometryParams
+
+    @dataclasses.dataclass
+    class Settings:
+        rate_hz: float = 10.0
+        count: int = 3
+        name: str = "a"
+        verbose: bool = True
+
+    parser = argparse.ArgumentParser()
+    add_field_options(parser, Settings, {"rate_hz": "rate", "count": None, "name": "name", "verbose": "talk"})
+    assert settings_from_args(Settings, parser.parse_args([])) == Settings()
+    parsed = parser.parse_args(["--rate-hz", "2.5", "--count", "7", "--name", "b", "--no-verbose"])
+    assert settings_from_args(Settings, parsed) == Settings(2.5, 7, "b", False)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--count", "x"])
+    assert "rate (default: 10.0)" in parser.format_help()
+
+    # The odometry command's registration options are the dataclass's own defaults.
+    from radar_diffusion_ros.cli import build_parser
+
+    args = build_parser("odometry").parse_args(["odometry", "--simulate", "--out", "o"])
+    assert settings_from_args(OdometryParams, args) == OdometryParams()

@@ -6,20 +6,28 @@ import argparse
 import functools
 
 from . import CliError
+from .options import add_field_options, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ..dca1000.capture_benchmark import CaptureBenchmarkSettings
+
     parser.add_argument("--cfg", default="coloradar", help="'coloradar' (3x4x128x128, 786,432-byte frames) or a .cfg")
     parser.add_argument("--rates", default="10,30,60,100,150,200,300,400", help="frame rates to try, comma separated")
-    parser.add_argument("--seconds", type=float, default=2.0, help="streaming time per rate")
-    parser.add_argument("--reorder-window", type=int, default=64)
-    parser.add_argument("--socket-buffer", type=int, default=8 * 1024 * 1024, help="requested SO_RCVBUF (bytes)")
-    parser.add_argument("--seed", type=int, default=0)
+    add_field_options(
+        parser,
+        CaptureBenchmarkSettings,
+        {
+            "seconds": "streaming time per rate",
+            "reorder_window": "packets the bridge's reorder buffer holds",
+            "socket_buffer": "requested SO_RCVBUF (bytes)",
+            "seed": "seed of the random frames",
+        },
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from ..dca1000.capture_benchmark import CaptureBenchmarkError, CaptureBenchmarkSettings, run_capture_benchmark
-    from .options import settings_from_args
 
     try:
         rates = tuple(float(r) for r in args.rates.split(",") if r.strip())

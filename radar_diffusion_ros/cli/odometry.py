@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..model.providers import PROVIDERS_HELP
 from . import CliError
-from .options import add_array_orientation, settings_from_args
+from .options import add_array_orientation, add_field_options, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,45 +55,34 @@ def _add_registration_options(parser: argparse.ArgumentParser) -> None:
     from ..odometry.benchmark import BenchmarkOptions
     from ..odometry.registration import BACKENDS, SMALL_GICP_METHODS, OdometryParams
 
-    defaults = OdometryParams()
-    parser.add_argument("--backend", choices=BACKENDS, default=defaults.backend, help="registration library")
-    parser.add_argument("--method", choices=SMALL_GICP_METHODS, default=defaults.method, help="small_gicp's method")
-    parser.add_argument("--voxel-m", type=float, default=defaults.voxel_m, help="small_gicp downsampling")
-    parser.add_argument("--max-correspondence-m", type=float, default=defaults.max_correspondence_m)
-    parser.add_argument("--map-frames", type=int, default=defaults.map_frames, help="small_gicp's local map")
-    parser.add_argument(
-        "--reanchor-after-frames",
-        type=int,
-        default=defaults.reanchor_after_frames,
-        help=f"restart the map after this many failed/diverged frames in a row (0: never; default "
-        f"{defaults.reanchor_after_frames})",
+    add_field_options(
+        parser,
+        OdometryParams,
+        {
+            "backend": "registration library",
+            "method": "small_gicp's method",
+            "voxel_m": "small_gicp downsampling",
+            "max_correspondence_m": "largest point-to-map distance paired",
+            "map_frames": "small_gicp's local map, in clouds",
+            "reanchor_after_frames": "restart the map after this many failed/diverged frames in a row (0: never)",
+            "doppler_gate": "standard deviations beyond which registration and Doppler disagree",
+            "registration_floor_m": "per-frame standard deviation added to the registration's before fusing "
+            "with the Doppler",
+            "extrude_m": "PLANE_ICP / GICP: +-z copies",
+            "kiss_voxel_m": "KISS-ICP's map voxel",
+        },
+        backend={"choices": BACKENDS},
+        method={"choices": SMALL_GICP_METHODS},
     )
-    parser.add_argument(
-        "--doppler",
-        action=argparse.BooleanOptionalAction,
-        default=BenchmarkOptions.doppler,
-        help="fuse the radar's Doppler ego-velocity into the dense and OS-CFAR odometry (default: %(default)s)",
+    add_field_options(
+        parser,
+        BenchmarkOptions,
+        {
+            "doppler": "fuse the radar's Doppler ego-velocity into the dense and OS-CFAR odometry",
+            "doppler_floor": "also score the Doppler velocity integrated along the true heading (no "
+            "registration): the translation error every radar input shares",
+        },
     )
-    parser.add_argument(
-        "--doppler-floor",
-        action="store_true",
-        help="also score the Doppler velocity integrated along the true heading (no registration): the "
-        "translation error every radar input shares",
-    )
-    parser.add_argument(
-        "--doppler-gate",
-        type=float,
-        default=defaults.doppler_gate,
-        help="standard deviations beyond which registration and Doppler disagree",
-    )
-    parser.add_argument(
-        "--registration-floor-m",
-        type=float,
-        default=defaults.registration_floor_m,
-        help="per-frame standard deviation added to the registration's before fusing with the Doppler",
-    )
-    parser.add_argument("--extrude-m", type=float, default=defaults.extrude_m, help="PLANE_ICP / GICP: +-z copies")
-    parser.add_argument("--kiss-voxel-m", type=float, default=defaults.kiss_voxel_m, help="KISS-ICP's map voxel")
 
 
 def _plan(args):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import typing
 from pathlib import Path
 
 from ..radar.orientation import ARRAY_ORIENTATIONS, DEFAULT_ARRAY_ORIENTATION
@@ -80,6 +81,28 @@ def add_coupling(parser: argparse.ArgumentParser) -> None:
 def coupling_choice(args: argparse.Namespace):
     """What ``--coupling`` / ``--no-coupling`` select (a ``radar.frontend.CouplingChoice``)."""
     return False if args.no_coupling else (args.coupling or True)
+
+
+def add_field_options(parser: argparse.ArgumentParser, cls, helps: dict[str, str | None], **keywords) -> None:
+    """One ``--field-name`` option per field of the settings dataclass ``cls`` named in ``helps`` (in its order).
+
+    Type and default come from the dataclass (so an option cannot drift from the setting it fills;
+    a bool field becomes ``--name/--no-name``), the help text from ``helps``; ``keywords[name]`` adds
+    or replaces ``add_argument`` keywords (e.g. ``choices``). The dataclass must build with its defaults.
+    """
+    hints = typing.get_type_hints(cls)
+    defaults = cls()
+    for name, help_text in helps.items():
+        kind, default = hints[name], getattr(defaults, name)
+        options = {"dest": name, "default": default}
+        if kind is bool:
+            options["action"] = argparse.BooleanOptionalAction
+        elif kind in (int, float, str):
+            options["type"] = kind
+        if help_text:
+            options["help"] = f"{help_text} (default: %(default)s)"
+        options.update(keywords.get(name, {}))
+        parser.add_argument("--" + name.replace("_", "-"), **options)
 
 
 def settings_from_args(cls, args: argparse.Namespace, **overrides):
