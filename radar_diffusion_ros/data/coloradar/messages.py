@@ -15,7 +15,8 @@ import numpy as np
 
 from ... import resources
 from ...geometry import SensorRig, TransformError
-from ...radar.config import AntennaLayout, CouplingCalibration, RadarConfig, RadarConfigError, Waveform
+from ...radar.config import RadarConfig, RadarConfigError, Waveform
+from ...radar.frontend import radar_config
 
 log = logging.getLogger(__name__)
 
@@ -73,13 +74,11 @@ class Calibration:
             raise RecordingError(f"{calib_dir}: calibration folder not found")
         single = calib_dir / "single_chip"
         try:
-            waveform = Waveform.from_coloradar_file(single / "waveform_cfg.txt")
-            antenna = AntennaLayout.from_coloradar_file(single / "antenna_cfg.txt")
             coupling_path = single / "coupling_calib.txt"
-            coupling = CouplingCalibration.from_coloradar_file(coupling_path) if coupling_path.exists() else None
-            if coupling is None:
+            if not coupling_path.exists():
                 log.warning("%s: no coupling_calib.txt, antenna coupling will not be removed", single)
-            radar = RadarConfig(waveform=waveform, antenna=antenna, coupling=coupling)
+            coupling = coupling_path if coupling_path.exists() else False
+            radar = radar_config(single / "waveform_cfg.txt", single / "antenna_cfg.txt", coupling)
             rig = SensorRig.from_calib_dir(calib_dir / "transforms")
         except (RadarConfigError, TransformError) as exc:
             raise RecordingError(f"calibration: {exc}") from None
