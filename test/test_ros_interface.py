@@ -76,7 +76,12 @@ def test_default_names_in_the_root_namespace_are_under_radar():
             "/radar/bev_image",
         }
         client.wait_for_node(60)
-        assert wait_until(lambda: user.node.count_publishers("/radar/dense_points") == 1, 10)
+
+        def publishers() -> list[str]:  # the node names behind /radar/dense_points
+            return [info.node_name for info in user.node.get_publishers_info_by_topic("/radar/dense_points")]
+
+        assert wait_until(lambda: "radar_diffusion_node" in publishers(), 30), publishers()
+        assert publishers() == ["radar_diffusion_node"], f"publishers of /radar/dense_points: {publishers()}"
         _, frames = simulated_sequence("hallway", seed=11, num_frames=2)
         stamps = client.stream([f.samples for f in frames], WAVEFORM, rate_hz=3.0)
         user.spin_until(lambda: len(got["cloud"]) >= 2 and len(got["scan"]) >= 2, 20)
