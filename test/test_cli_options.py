@@ -30,6 +30,9 @@ def run_cli(capfd, *args) -> tuple[int, list[str]]:
         (["prepare", "src", "--out", "x", "--workers", "0"], "argument --workers: 0 is not a worker count (>= 1)"),
         (["process", "a.bag", "--out", "x", "--threads", "0"], "argument --threads: 0 is not a thread count (1..64)"),
         (["process", "a.bag", "--out", "x", "--threads", "two"], "argument --threads: 'two' is not an integer"),
+        (["evaluate", "--dataset", "d", "--threads", "0"], "argument --threads: 0 is not a thread count (1..64)"),
+        (["benchmark", "--threads", "65"], "argument --threads: 65 is not a thread count (1..64)"),
+        (["odometry", "--simulate", "--out", "x", "--threads", "0"], "argument --threads: 0 is not a thread count"),
         (
             ["process", "a.bag", "--out", "x", "--no-coupling", "--coupling", "c.txt"],
             "argument --coupling: not allowed with argument --no-coupling",

@@ -11,13 +11,13 @@ from pathlib import Path
 
 from ..model.providers import PROVIDERS_HELP
 from . import CliError
-from .options import settings_from_args
+from .options import add_threads, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=60, help="timed frames per configuration (default 60)")
     parser.add_argument("--paper-frames", type=int, default=30, help="timed frames with the paper preset (default 30)")
-    parser.add_argument("--threads", type=int, default=2)
+    add_threads(parser, 2)
     parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
     parser.add_argument(
         "--compare-providers",

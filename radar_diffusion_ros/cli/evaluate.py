@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..model.providers import PROVIDERS_HELP
 from . import CliError
-from .options import settings_from_args
+from .options import add_threads, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -65,7 +65,7 @@ def _add_method_arguments(parser: argparse.ArgumentParser) -> None:
         default=200,
         help="training frames to tune the K-sample threshold on when the model has none for K (default 200)",
     )
-    parser.add_argument("--threads", type=int, default=2)
+    add_threads(parser, 2)
     parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
     parser.add_argument(
         "--compare-providers",

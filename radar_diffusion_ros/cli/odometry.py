@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..model.providers import PROVIDERS_HELP
 from . import CliError
-from .options import add_array_orientation, add_field_options, settings_from_args
+from .options import add_array_orientation, add_field_options, add_threads, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--inputs", default=",".join(INPUTS), help=f"comma-separated subset of {','.join(INPUTS)}")
     parser.add_argument("--cfar-params", help="OS-CFAR parameters: JSON object or file (default: the node's)")
     _add_registration_options(parser)
-    parser.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    add_threads(parser, 1)
     parser.add_argument("--providers", nargs="+", default=["CPUExecutionProvider"], help=PROVIDERS_HELP)
     add_array_orientation(parser, default=None, what="the recording's radar")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
