@@ -156,16 +156,7 @@ def run(args: argparse.Namespace) -> int:
     except EvaluationError as exc:
         raise CliError(str(exc)) from None
     try:
-        options = BenchmarkOptions(
-            odometry=odometry,
-            point_placement=args.point_placement,
-            compare_placements=args.compare_placements,
-            threshold=args.threshold,
-            cfar_params=cfar,
-            inputs=inputs,
-            doppler=args.doppler,
-            doppler_floor=args.doppler_floor,
-        )
+        options = settings_from_args(BenchmarkOptions, args, odometry=odometry, cfar_params=cfar, inputs=inputs)
         files = benchmark_and_report(sequences, runner, options, source, args.out, progress=not args.quiet)
     except OdometryError as exc:
         raise CliError(str(exc)) from None

@@ -105,23 +105,23 @@ def capture_step(cfg_path: Path, rate: float, settings: CaptureBenchmarkSettings
     }
 
 
-def _cfg_path(cfg: str) -> Path:
-    if cfg != "coloradar":
-        return Path(cfg)
-    from .radar_cli import coloradar_cfg_text
-
-    path = Path(tempfile.mkdtemp(prefix="benchmark_dca1000_")) / "coloradar_awr1843.cfg"
-    path.write_text(coloradar_cfg_text())
-    return path
-
-
 def run_capture_benchmark(settings: CaptureBenchmarkSettings, report: Callable[..., None] = print) -> dict | None:
     """Step the rate up until a step loses frames; ``report`` gets each line. The last clean step, or None."""
+    if settings.cfg != "coloradar":
+        return _run(Path(settings.cfg), settings, report)
+    from .radar_cli import coloradar_cfg_text
+
+    with tempfile.TemporaryDirectory(prefix="benchmark_dca1000_") as folder:
+        cfg_path = Path(folder) / "coloradar_awr1843.cfg"
+        cfg_path.write_text(coloradar_cfg_text())
+        return _run(cfg_path, settings, report)
+
+
+def _run(cfg_path: Path, settings: CaptureBenchmarkSettings, report: Callable[..., None]) -> dict | None:
     from ..radar.config import RadarConfigError
     from .lvds import frame_bytes
     from .session import load_radar_cfg
 
-    cfg_path = _cfg_path(settings.cfg)
     try:
         waveform = load_radar_cfg(cfg_path, require_lvds=False)[1]
     except RadarConfigError as exc:
