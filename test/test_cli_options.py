@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -116,3 +117,114 @@ def test_field_options_take_type_and_default_from_the_settings_dataclass():
 
     args = build_parser("odometry").parse_args(["odometry", "--simulate", "--out", "o"])
     assert settings_from_args(OdometryParams, args) == OdometryParams()
+
+
+def test_field_options_flags_required_optional_and_a_limited_copy_back():
+    import argparse
+    import dataclasses
+
+    from radar_diffusion_ros.cli.options import add_field_options, settings_from_args
+
+    @dataclasses.dataclass
+    class Plan:
+        out: str
+        frames_per_sequence: int = 200
+        model: Path | None = None
+        orientation: str = "coloradar"
+
+    @dataclasses.dataclass
+    class Frames:
+        orientation: str | None = None
+        quiet: bool = False
+
+    parser = argparse.ArgumentParser()
+    add_field_options(
+        parser,
+        Plan,
+        {"out": "folder", "frames_per_sequence": "frames", "model": "model", "orientation": "mounting"},
+        out={"required": True},
+        frames_per_sequence={"flags": ("--frames",)},
+    )
+    add_field_options(parser, Frames, {"quiet": "no bars"}, quiet={"action": "store_true"})
+    with pytest.raises(SystemExit):
+        parser.parse_args([])  # --out is required
+    args = parser.parse_args(["--out", "o", "--frames", "7", "--model", "m.onnx", "--orientation", "ti_upright"])
+    assert settings_from_args(Plan, args) == Plan("o", 7, Path("m.onnx"), "ti_upright")
+    # The frames' orientation is not the plan's option: fields= keeps it out.
+    assert settings_from_args(Frames, args, fields=("quiet",)) == Frames()
+    assert settings_from_args(Frames, parser.parse_args(["--out", "o", "--quiet"]), fields=("quiet",)).quiet
+    text = parser.format_help()
+    assert "--frames FRAMES" in text and "frames (default: 200)" in text and "no bars (default" not in text
+
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["train", "--dataset", "d", "--out", "o"], lambda: _config("TrainConfig", mode="edm", dataset="d", out="o")),
+        (["train-default", "--dataset", "d", "--out", "o"], lambda: _config("Recipe", dataset="d", out="o")),
+        (["gpu-recipe", "--out", "o"], lambda: _config("GPURecipeSettings", out="o")),
+        (
+            ["evaluate", "--dataset", "d"],
+            lambda: _config("EvaluationSettings", dataset=Path("d")),
+        ),
+    ],
+)
+def test_a_command_without_options_runs_its_workflow_on_the_settings_defaults(monkeypatch, argv, expected):
+    """The defaults a user gets from the command line are the settings dataclasses' own (they cannot drift)."""
+    import radar_diffusion_ros.gpu_recipe as gpu_recipe
+    from radar_diffusion_ros.eval import evaluation_run
+    from radar_diffusion_ros.model import recipe, training
+
+    seen = []
+
+    def record(settings, **_keywords):
+        seen.append(settings)
+        raise KeyboardInterrupt
+
+    for module, name in ((training, "train"), (recipe, "run_recipe"), (gpu_recipe, "run_gpu_recipe")):
+        monkeypatch.setattr(module, name, record)
+    monkeypatch.setattr(evaluation_run, "run_evaluation", record)
+    assert main(argv) == 130
+    assert seen == [expected()]
+
+
+def _config(name: str, **values):
+    from radar_diffusion_ros.eval.evaluation_run import EvaluationSettings
+    from radar_diffusion_ros.gpu_recipe import GPURecipeSettings
+    from radar_diffusion_ros.model.recipe import Recipe
+    from radar_diffusion_ros.model.train_config import TrainConfig
+
+    classes = {c.__name__: c for c in (TrainConfig, Recipe, GPURecipeSettings, EvaluationSettings)}
+    return classes[name](**values)
+
+
+def test_simulate_fills_the_plan_and_the_frame_options_from_their_own_options(tmp_path, monkeypatch):
+    from radar_diffusion_ros.data.bev import BEVParams
+    from radar_diffusion_ros.data.frames import PrepareOptions
+    from radar_diffusion_ros.sim import sources
+    from radar_diffusion_ros.sim.sources import SimulationPlan
+
+    seen = []
+
+    def record(out, plan, options):
+        seen.append((plan, options))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sources, "simulate_dataset", record)
+    argv = ["simulate", "--out", str(tmp_path / "a"), "--scenes", "lab", "--sequences", "3", "--frames", "9"]
+    argv += ["--array-orientation", "ti_upright", "--no-preview", "--quiet", "--max-offset", "0.02", "--workers", "1"]
+    assert main(argv) == 130
+    plan, options = seen[0]
+    assert plan == SimulationPlan(
+        kinds=("lab",), sequences_per_kind=3, frames_per_sequence=9, array_orientation="ti_upright"
+    )
+    # The rig's mounting is the plan's; the frame options keep theirs unset (the manifest's), as before.
+    assert options == PrepareOptions(
+        workers=1,
+        store_adc="all",
+        adc_stride=10,
+        max_pair_offset_s=0.02,
+        progress=False,
+        preview=False,
+        bev_params=BEVParams(),
+    )

@@ -6,36 +6,35 @@ builder behind ``--bev-target`` belongs to dataset making (its ground removal ne
 
 import argparse
 
-from .options import int_in
+from .options import add_field_options, int_in, settings_from_args
 
 BEV_TARGETS = ("obstacles", "paper")
 
 
+# The PrepareOptions fields that are options of both commands, with their help texts.
+FRAME_FIELD_HELPS = {
+    "workers": "worker processes, one sequence each at a time",
+    "store_adc": "splits that keep raw ADC (786 KB a frame) for OS-CFAR",
+    "adc_stride": "keep the ADC of every N-th frame of those splits",
+    "max_pair_offset_s": "max radar-LiDAR stamp offset in s",
+    "preview": "write preview.png",
+}
+
+
 def add_frame_options(parser: argparse.ArgumentParser) -> None:
     """How frames become dataset rows: workers, ADC kept, radar-LiDAR pairing, preview, progress, BEV target."""
-    parser.add_argument(
-        "--workers",
-        type=int_in(1, what="a worker count"),
-        default=2,
-        help="worker processes, one sequence each at a time (default 2)",
+    from ..data.frames import PrepareOptions
+
+    add_field_options(
+        parser,
+        PrepareOptions,
+        FRAME_FIELD_HELPS,
+        # The commands' own defaults: two sequences at a time, the ADC of every tenth frame kept.
+        workers={"type": int_in(1, what="a worker count"), "default": 2},
+        store_adc={"choices": ("none", "test", "all"), "default": "all"},
+        adc_stride={"default": 10},
+        max_pair_offset_s={"flags": ("--max-offset",)},
     )
-    parser.add_argument(
-        "--store-adc",
-        choices=("none", "test", "all"),
-        default="all",
-        help="splits that keep raw ADC (786 KB a frame) for OS-CFAR (default all)",
-    )
-    parser.add_argument(
-        "--adc-stride", type=int, default=10, help="keep the ADC of every N-th frame of those splits (default 10)"
-    )
-    parser.add_argument(
-        "--max-offset",
-        dest="max_pair_offset_s",
-        type=float,
-        default=0.05,
-        help="max radar-LiDAR stamp offset in s (default 0.05)",
-    )
-    parser.add_argument("--no-preview", action="store_true", help="do not write preview.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
         "--bev-target",
@@ -52,13 +51,11 @@ def prepare_options(args: argparse.Namespace, **settings):
     from ..data.bev import BEVParams
     from ..data.frames import PrepareOptions
 
-    return PrepareOptions(
-        workers=args.workers,
-        store_adc=args.store_adc,
-        adc_stride=args.adc_stride,
-        max_pair_offset_s=args.max_pair_offset_s,
+    return settings_from_args(
+        PrepareOptions,
+        args,
+        fields=FRAME_FIELD_HELPS,
         progress=not args.quiet,
-        preview=not args.no_preview,
         bev_params=BEVParams.paper() if args.bev_target == "paper" else BEVParams(),
         **settings,
     )

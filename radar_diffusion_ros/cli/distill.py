@@ -9,30 +9,25 @@ from __future__ import annotations
 
 import argparse
 
-from .train import add_common_arguments, add_occupied_weight_argument, config_from_args, run_training
+from .options import add_field_options
+from .train import OCCUPIED_WEIGHT_HELP, add_common_arguments, config_from_args, run_training
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--teacher", required=True, help="EDM teacher checkpoint (checkpoint.pt of 'radar-diffusion train')"
-    )
-    add_common_arguments(parser, "cd")
-    parser.add_argument("--num-scales", type=int, default=40, help="N of the Karras discretisation (default 40)")
-    parser.add_argument(
-        "--target-ema", type=float, default=0.95, help="EMA rate mu of the target network (default 0.95)"
-    )
-    parser.add_argument(
-        "--dropout", type=float, default=None, help="dropout of the student (default 0, the reference's)"
-    )
-    parser.add_argument(
-        "--no-clamp-teacher",
-        action="store_true",
-        help="do not clamp the teacher's denoised estimates to the data range in its Heun step",
-    )
-    parser.add_argument(
-        "--distance", choices=("auto", "l2", "lpips"), default="auto", help="consistency distance (default auto)"
-    )
-    add_occupied_weight_argument(parser)
+    from ..model.train_config import TrainConfig
+
+    teacher = {"teacher": "EDM teacher checkpoint (checkpoint.pt of 'radar-diffusion train')"}
+    add_field_options(parser, TrainConfig, teacher, teacher={"required": True})
+    add_common_arguments(parser)
+    helps = {
+        "num_scales": "N of the Karras discretisation",
+        "target_ema": "EMA rate mu of the target network",
+        "dropout": "dropout of the student (default 0, the reference's)",
+        "clamp_teacher": "clamp the teacher's denoised estimates to the data range in its Heun step",
+        "distance": "consistency distance",
+        "occupied_weight": OCCUPIED_WEIGHT_HELP,
+    }
+    add_field_options(parser, TrainConfig, helps, distance={"choices": ("auto", "l2", "lpips")})
 
 
 def _teacher_preset(path: str) -> str:
@@ -46,5 +41,5 @@ def _teacher_preset(path: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = config_from_args(args, "cd", preset=_teacher_preset(args.teacher), clamp_teacher=not args.no_clamp_teacher)
+    config = config_from_args(args, "cd", preset=_teacher_preset(args.teacher))
     return run_training(config, not args.no_progress)

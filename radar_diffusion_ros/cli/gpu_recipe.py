@@ -14,47 +14,32 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
-from .options import settings_from_args
+from .options import add_field_options, settings_from_args
+from .train import SHARED_HELPS, SHARED_KEYWORDS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..gpu_recipe import GPURecipeSettings
 
-    d = GPURecipeSettings(out="")
-    parser.add_argument(
-        "--out", required=True, help="folder: work/ (dataset, checkpoints) and outputs/ (to bring back)"
-    )
-    parser.add_argument(
-        "--budget-s", type=float, default=d.budget_s, help=f"wall-clock budget in s (default {d.budget_s:g})"
-    )
-    parser.add_argument(
-        "--reserve-s",
-        type=float,
-        default=d.reserve_s,
-        help=f"part of the budget kept for export, evaluation and card (default {d.reserve_s:g})",
-    )
-    parser.add_argument(
-        "--sequences", type=int, default=d.sequences, help=f"sequences per scene kind (default {d.sequences})"
-    )
-    parser.add_argument("--frames", type=int, default=d.frames, help=f"frames per sequence (default {d.frames})")
-    parser.add_argument("--scenes", default=d.scenes, help="comma-separated scene kinds")
-    parser.add_argument("--seed", type=int, default=d.seed)
-    parser.add_argument("--max-steps", type=int, default=0, help="cap of the teacher's and the distillation's steps")
-    parser.add_argument("--workers", type=int, default=0, help="simulation processes (default 0: every core)")
-    parser.add_argument("--batch-size", type=int, default=d.batch_size, help=f"global batch (default {d.batch_size})")
-    parser.add_argument("--precision", choices=("auto", "fp32", "bf16", "fp16"), default="auto")
-    parser.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
-    parser.add_argument(
-        "--eval-stride",
-        type=int,
-        default=d.eval_stride,
-        help=f"evaluate every N-th test frame (default {d.eval_stride})",
-    )
-    parser.add_argument(
-        "--threshold-frames", type=int, default=d.threshold_frames, help="training frames for threshold tuning"
-    )
-    parser.add_argument("--provider-repeats", type=int, default=d.provider_repeats, help="timed runs per provider")
-    parser.add_argument("--progress", action="store_true", help="tqdm progress bars while training")
+    helps = {
+        "out": "folder: work/ (dataset, checkpoints) and outputs/ (to bring back)",
+        "budget_s": "wall-clock budget in s",
+        "reserve_s": "part of the budget kept for export, evaluation and card",
+        "sequences": "sequences per scene kind",
+        "frames": "frames per sequence",
+        "scenes": "comma-separated scene kinds",
+        "seed": "random seed of simulation and training",
+        "max_steps": "cap of the teacher's and the distillation's steps (0: what the budget allows)",
+        "workers": "simulation processes (0: every core)",
+        "batch_size": "global batch",
+        "precision": SHARED_HELPS["precision"],
+        "device": "where to train",
+        "eval_stride": "evaluate every N-th test frame",
+        "threshold_frames": "training frames for threshold tuning",
+        "provider_repeats": "timed runs per provider",
+        "progress": "tqdm progress bars while training",
+    }
+    add_field_options(parser, GPURecipeSettings, helps, out={"required": True}, **SHARED_KEYWORDS)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -83,34 +83,64 @@ def coupling_choice(args: argparse.Namespace):
     return False if args.no_coupling else (args.coupling or True)
 
 
+def _field_default(field: dataclasses.Field):
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None
+
+
+def _option_type(kind):
+    """The ``type=`` of a field's annotation: int, float, str or Path, also as ``X | None``; else None."""
+    arguments = [a for a in typing.get_args(kind) if a is not type(None)]
+    if len(arguments) == 1:
+        kind = arguments[0]
+    return kind if kind in (int, float, str, Path) else None
+
+
 def add_field_options(parser: argparse.ArgumentParser, cls, helps: dict[str, str | None], **keywords) -> None:
     """One ``--field-name`` option per field of the settings dataclass ``cls`` named in ``helps`` (in its order).
 
     Type and default come from the dataclass (so an option cannot drift from the setting it fills;
-    a bool field becomes ``--name/--no-name``), the help text from ``helps``; ``keywords[name]`` adds
-    or replaces ``add_argument`` keywords (e.g. ``choices``). The dataclass must build with its defaults.
+    a bool field becomes ``--name/--no-name``, ``X | None`` parses as X), the help text from
+    ``helps`` (the default is appended unless the text gives it). ``keywords[name]`` adds or replaces ``add_argument``
+    keywords (``choices``, a command's own ``default``, ``required``); its ``flags`` replace the
+    option strings (e.g. ``("--history",)`` for ``history_frames``), the ``dest`` stays the field's name.
     """
     hints = typing.get_type_hints(cls)
-    defaults = cls()
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     for name, help_text in helps.items():
-        kind, default = hints[name], getattr(defaults, name)
-        options = {"dest": name, "default": default}
+        extra = dict(keywords.get(name, {}))
+        flags = extra.pop("flags", ("--" + name.replace("_", "-"),))
+        kind = hints[name]
+        options = {"dest": name, "default": _field_default(fields[name])}
         if kind is bool:
             options["action"] = argparse.BooleanOptionalAction
-        elif kind in (int, float, str):
-            options["type"] = kind
+        elif _option_type(kind) is not None:
+            options["type"] = _option_type(kind)
+        options.update(extra)
         if help_text:
-            options["help"] = f"{help_text} (default: %(default)s)"
-        options.update(keywords.get(name, {}))
-        parser.add_argument("--" + name.replace("_", "-"), **options)
+            shown = not (
+                options.get("default") is None
+                or options.get("required")
+                or options.get("action") == "store_true"
+                or "default" in help_text
+            )
+            options["help"] = f"{help_text} (default: %(default)s)" if shown else help_text
+        parser.add_argument(*flags, **options)
 
 
-def settings_from_args(cls, args: argparse.Namespace, **overrides):
+def settings_from_args(cls, args: argparse.Namespace, fields=None, **overrides):
     """The settings dataclass ``cls`` from the parsed options of the same names (and ``overrides``).
 
     The one place where options become a workflow's settings: a command declares its options with
     the dataclass fields' names as ``dest``, and fields without an option keep their defaults.
+    ``fields`` limits it to those names, for a command whose options fill two settings objects
+    that share a field name (simulate: the plan's and the frames' ``array_orientation``).
     """
     names = {f.name for f in dataclasses.fields(cls)}
+    if fields is not None:
+        names &= set(fields)
     values = {name: value for name, value in vars(args).items() if name in names}
     return cls(**{**values, **overrides})

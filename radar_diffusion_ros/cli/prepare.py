@@ -7,10 +7,12 @@ from pathlib import Path
 
 from . import CliError
 from .dataset_options import add_frame_options, prepare_options
-from .options import add_array_orientation
+from .options import add_array_orientation, add_field_options
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ..data.frames import PrepareOptions
+
     parser.add_argument(
         "source",
         type=Path,
@@ -26,11 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--single-split", choices=("train", "test"), default="test", help="split of a single recording")
     parser.add_argument("--calib", type=Path, help="ColoRadar calib/ folder (default: <root>/calib, else packaged)")
-    parser.add_argument(
-        "--no-motion-compensation",
-        action="store_true",
-        help="do not move the LiDAR scan to the radar stamp with the poses",
-    )
+    helps = {"motion_compensation": "move the LiDAR scan to the radar stamp with the poses"}
+    add_field_options(parser, PrepareOptions, helps)
     add_frame_options(parser)
     add_array_orientation(parser, default=None, what="the recordings' radar")
 
@@ -44,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.out}: exists and is not empty")
     try:
         options = prepare_options(
-            args, motion_compensation=not args.no_motion_compensation, array_orientation=args.array_orientation
+            args, motion_compensation=args.motion_compensation, array_orientation=args.array_orientation
         )
         result = prepare_recordings(
             args.source, args.out, options, split=args.split, calib=args.calib, single_split=args.single_split

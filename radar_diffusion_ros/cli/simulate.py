@@ -8,13 +8,14 @@ from pathlib import Path
 
 from . import CliError
 from .dataset_options import add_frame_options, prepare_options
-from .options import add_array_orientation
+from .options import add_array_orientation, add_field_options, settings_from_args
 
 FORMATS = ("dataset", "rosbag1", "rosbag2", "export")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..sim.scenes import SCENE_KINDS
+    from ..sim.sources import SimulationPlan
 
     parser.add_argument("--out", type=Path, required=True, help="output folder (a dataset, or a root of runs)")
     parser.add_argument(
@@ -22,11 +23,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=",".join(SCENE_KINDS),
         help=f"comma-separated scene kinds (default: all: {','.join(SCENE_KINDS)})",
     )
-    parser.add_argument("--sequences", type=int, default=2, help="sequences per scene kind (default 2)")
-    parser.add_argument(
-        "--frames", type=int, default=200, help="radar frames per sequence (default 200, 20 s at 10 Hz)"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="master seed: same seed, same data (default 0)")
+    helps = {
+        "sequences_per_kind": "sequences per scene kind",
+        "frames_per_sequence": "radar frames per sequence (200: 20 s at 10 Hz)",
+        "seed": "master seed: same seed, same data",
+        "test_fraction": "share of each scene's sequences in the test split",
+    }
+    flags = {"sequences_per_kind": {"flags": ("--sequences",)}, "frames_per_sequence": {"flags": ("--frames",)}}
+    add_field_options(parser, SimulationPlan, helps, **flags)
     parser.add_argument(
         "--format",
         choices=FORMATS,
@@ -36,9 +40,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--storage", choices=("mcap", "sqlite3"), default="mcap", help="ROS 2 bag storage (default mcap)"
-    )
-    parser.add_argument(
-        "--test-fraction", type=float, default=0.2, help="share of each scene's sequences in the test split"
     )
     parser.add_argument(
         "--splits",
@@ -77,13 +78,10 @@ def run(args: argparse.Namespace) -> int:
 
     kinds = tuple(k.strip() for k in args.scenes.split(",") if k.strip())
     try:
-        plan = SimulationPlan(
+        plan = settings_from_args(
+            SimulationPlan,
+            args,
             kinds=kinds,
-            sequences_per_kind=args.sequences,
-            frames_per_sequence=args.frames,
-            seed=args.seed,
-            test_fraction=args.test_fraction,
-            array_orientation=args.array_orientation,
             splits=tuple(k.strip() for k in args.splits.split(",") if k.strip()),
             extra_train_sequences=kind_counts(args.extra_train_sequences),
         )

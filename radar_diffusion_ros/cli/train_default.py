@@ -12,75 +12,49 @@ from __future__ import annotations
 import argparse
 
 from . import CliError
-from .options import settings_from_args
-from .train import (
-    add_occupied_weight_argument,
-    add_precision_argument,
-    add_scene_weights_argument,
-    add_speed_arguments,
-    scene_weights,
-)
+from .options import add_field_options, settings_from_args
+from .train import OCCUPIED_WEIGHT_HELP, SHARED_HELPS, SHARED_KEYWORDS, add_scene_weights_argument, scene_weights
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..model.recipe import Recipe
 
-    d = Recipe(dataset="", out="")
-    parser.add_argument("--dataset", required=True, help="prepared dataset directory (with dataset.json)")
-    parser.add_argument(
-        "--out", required=True, help="output directory (teacher/, student/, default_*.onnx, recipe.json)"
-    )
-    parser.add_argument(
-        "--history", type=int, default=d.history_frames, help=f"RAH frames per input (default {d.history_frames})"
-    )
-    parser.add_argument("--batch-size", type=int, default=d.batch_size, help=f"global batch (default {d.batch_size})")
-    parser.add_argument(
-        "--teacher-steps", type=int, default=d.teacher_steps, help=f"EDM teacher steps (default {d.teacher_steps})"
-    )
-    parser.add_argument(
-        "--teacher-lr", type=float, default=d.teacher_lr, help=f"teacher RAdam lr (default {d.teacher_lr:g})"
-    )
-    parser.add_argument(
-        "--distill-steps", type=int, default=d.distill_steps, help=f"distillation steps (default {d.distill_steps})"
-    )
-    parser.add_argument(
-        "--distill-lr", type=float, default=d.distill_lr, help=f"distillation RAdam lr (default {d.distill_lr:g})"
-    )
-    parser.add_argument(
-        "--ema-decay",
-        type=float,
-        default=d.ema_decay,
-        help=f"decay of the exported EMA weights (default {d.ema_decay})",
-    )
-    parser.add_argument(
-        "--teacher-dropout",
-        type=float,
-        default=d.teacher_dropout,
-        help=f"dropout of the EDM teacher (default {d.teacher_dropout})",
-    )
-    parser.add_argument(
-        "--init-teacher",
-        default=None,
-        metavar="MODEL",
-        help="fine-tune the teacher from an EDM model (.onnx, e.g. radar_diffusion_ros/models/default_edm.onnx) "
-        "or checkpoint instead of starting from random weights; its steps count in the recorded compute",
-    )
-    parser.add_argument(
-        "--num-scales", type=int, default=d.num_scales, help=f"Karras discretisation N (default {d.num_scales})"
-    )
-    parser.add_argument(
-        "--lpips-weights", default=None, help="local LPIPS weight file; without it the losses are MSE / L2"
+    helps = {
+        "dataset": "prepared dataset directory (with dataset.json)",
+        "out": "output directory (teacher/, student/, default_*.onnx, recipe.json)",
+        "history_frames": "RAH frames per input",
+        "batch_size": "global batch",
+        "teacher_steps": "EDM teacher steps",
+        "teacher_lr": "teacher RAdam lr",
+        "distill_steps": "distillation steps",
+        "distill_lr": "distillation RAdam lr",
+        "ema_decay": "decay of the exported EMA weights",
+        "teacher_dropout": "dropout of the EDM teacher",
+        "init_teacher": "fine-tune the teacher from an EDM model (.onnx, e.g. radar_diffusion_ros/models/"
+        "default_edm.onnx) or checkpoint instead of starting from random weights; its steps count in the "
+        "recorded compute",
+        "num_scales": "Karras discretisation N",
+        "lpips_weights": "local LPIPS weight file; without it the losses are MSE / L2",
+    }
+    add_field_options(
+        parser, Recipe, helps, out={"required": True}, init_teacher={"metavar": "MODEL"}, **SHARED_KEYWORDS
     )
     add_scene_weights_argument(parser)
-    add_occupied_weight_argument(parser, "--teacher-occupied-weight")
-    add_occupied_weight_argument(parser, "--distill-occupied-weight", "distill_occupied_weight")
-    add_speed_arguments(parser)
-    parser.add_argument("--seed", type=int, default=d.seed)
-    parser.add_argument("--threads", type=int, default=d.threads, help="torch threads (0 = torch default)")
-    parser.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every)
-    add_precision_argument(parser)
-    parser.add_argument("--no-tune-threshold", action="store_true", help="keep the paper's threshold 64/255")
-    parser.add_argument("--no-progress", action="store_true")
+    helps = {
+        "occupied_weight": "the teacher's " + OCCUPIED_WEIGHT_HELP,
+        "distill_occupied_weight": "the distillation's " + OCCUPIED_WEIGHT_HELP,
+        "compile": SHARED_HELPS["compile"],
+        "channels_last": SHARED_HELPS["channels_last"],
+        "seed": "random seed",
+        "threads": "torch threads (0 = torch default)",
+        "checkpoint_every": "steps between checkpoints",
+        "precision": SHARED_HELPS["precision"],
+        "tune_threshold": "tune the models' occupancy thresholds on training frames (--no-tune-threshold keeps the "
+        "paper's 64/255)",
+    }
+    occupied = {"flags": ("--teacher-occupied-weight",)}
+    add_field_options(parser, Recipe, helps, occupied_weight=occupied, **SHARED_KEYWORDS)
+    parser.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,8 +66,6 @@ def run(args: argparse.Namespace) -> int:
     recipe = settings_from_args(
         Recipe,
         args,
-        history_frames=args.history,
-        tune_threshold=not args.no_tune_threshold,
         scene_weights=scene_weights(args),
     )
     try:
