@@ -228,3 +228,29 @@ def test_simulate_fills_the_plan_and_the_frame_options_from_their_own_options(tm
         preview=False,
         bev_params=BEVParams(),
     )
+
+
+def test_emulator_fault_options_fill_the_faults_it_injects(monkeypatch):
+    from radar_diffusion_ros.dca1000 import emulator
+    from radar_diffusion_ros.dca1000.emulator import Faults
+
+    seen = []
+
+    class Recorder:
+        def __init__(self, source, **keywords):
+            seen.append(keywords["faults"])
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(emulator, "Dca1000Emulator", Recorder)
+    assert main(["emulate-dca1000", "--source", "random", "--frames", "1"]) == 130
+    argv = ["--loss", "0.1", "--reorder", "0.2", "--reorder-distance", "3", "--restart-every", "5"]
+    assert (
+        main(["emulate-dca1000", "--source", "random", "--frames", "1", "--seed", "4", *argv, "--restart-mid-frame"])
+        == 130
+    )
+    assert seen == [
+        Faults(),
+        Faults(loss=0.1, reorder=0.2, reorder_distance=3, restart_every=5, restart_mid_frame=True, seed=4),
+    ]
+    assert main(["emulate-dca1000", "--loss", "1.5"]) == 2  # not a probability: one line, no emulator
+    assert len(seen) == 2

@@ -7,7 +7,7 @@ import tempfile
 from pathlib import Path
 
 from . import CliError
-from .options import PORT, int_in, positive_float
+from .options import PORT, add_field_options, int_in, positive_float, settings_from_args
 
 DEFAULT_FPGA_CONFIG_PORT = 14096
 
@@ -57,13 +57,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="answer a DCA1000 command (name or number, e.g. CONFIG_FPGA_GEN=1) with this status",
     )
     parser.add_argument("--start-recording", action="store_true", help="stream without waiting for START_RECORD")
-    parser.add_argument("--loss", type=float, default=0.0, help="packet loss probability")
-    parser.add_argument("--reorder", type=float, default=0.0, help="probability that a packet is held back")
-    parser.add_argument("--reorder-distance", type=int, default=8, help="at most this many packets")
-    parser.add_argument("--duplicate", type=float, default=0.0, help="packet duplication probability")
-    parser.add_argument("--truncate", type=float, default=0.0, help="probability that a packet is cut short")
-    parser.add_argument("--restart-every", type=int, default=0, help="restart the capture every N frames (0: never)")
-    parser.add_argument("--restart-mid-frame", action="store_true", help="restarts abandon the frame in progress")
+    from ..dca1000.emulator import Faults
+
+    helps = {
+        "loss": "packet loss probability",
+        "reorder": "probability that a packet is held back",
+        "reorder_distance": "at most this many packets",
+        "duplicate": "packet duplication probability",
+        "truncate": "probability that a packet is cut short",
+        "restart_every": "restart the capture every N frames (0: never)",
+        "restart_mid_frame": "restarts abandon the frame in progress",
+    }
+    add_field_options(parser, Faults, helps, restart_mid_frame={"action": "store_true"})
 
 
 def _command_code(text: str) -> int:
@@ -110,16 +115,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError:
             raise CliError(f"--error-status {item!r}: expected COMMAND=STATUS") from None
     try:
-        faults = Faults(
-            loss=args.loss,
-            reorder=args.reorder,
-            reorder_distance=args.reorder_distance,
-            duplicate=args.duplicate,
-            truncate=args.truncate,
-            restart_every=args.restart_every,
-            restart_mid_frame=args.restart_mid_frame,
-            seed=args.seed,
-        )
+        faults = settings_from_args(Faults, args)
         source = open_source(args.source, waveform, args.frames, args.seed)
         emulator = Dca1000Emulator(
             source,

@@ -21,6 +21,7 @@ from .options import add_array_orientation, add_field_options, add_threads, sett
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..odometry.benchmark import INPUTS
     from ..sim.scenes import SCENE_KINDS
+    from ..sim.sources import SimulationPlan
     from ..subcell import POINT_PLACEMENTS
 
     kinds = ",".join(SCENE_KINDS)  # the shipped model's dataset: every kind
@@ -29,9 +30,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim = parser.add_argument_group("simulated sequences (instead of RECORDING)")
     sim.add_argument("--simulate", action="store_true", help="simulate the plan's sequences on the fly")
     sim.add_argument("--scenes", default=kinds, help=f"scene kinds (default {kinds})")
-    sim.add_argument("--sequences", type=int, default=14, help="sequences per kind in the plan (default 14)")
-    sim.add_argument("--frames", type=int, default=100, help="radar frames per sequence (default 100)")
-    sim.add_argument("--seed", type=int, default=0, help="the plan's master seed (default 0)")
+    helps = {
+        "sequences_per_kind": "sequences per kind in the plan",
+        "frames_per_sequence": "radar frames per sequence",
+        "seed": "the plan's master seed",
+    }
+    sequences = {"flags": ("--sequences",), "default": 14}
+    frames = {"flags": ("--frames",), "default": 100}
+    add_field_options(sim, SimulationPlan, helps, sequences_per_kind=sequences, frames_per_sequence=frames)
     sim.add_argument("--splits", default="test", help="splits of the plan to run (default test: held-out scenes)")
     sim.add_argument("--runs", help="only these run numbers of each kind, e.g. 11,12 (default: all of the splits)")
     parser.add_argument("--model", type=Path, help="consistency model (default: the packaged one)")
@@ -90,11 +96,11 @@ def _plan(args):
     from ..sim.sources import SimulationPlan
 
     try:
-        plan = SimulationPlan(
+        plan = settings_from_args(
+            SimulationPlan,
+            args,
+            fields=("sequences_per_kind", "frames_per_sequence", "seed"),
             kinds=tuple(k.strip() for k in args.scenes.split(",") if k.strip()),
-            sequences_per_kind=args.sequences,
-            frames_per_sequence=args.frames,
-            seed=args.seed,
             splits=tuple(s.strip() for s in args.splits.split(",") if s.strip()),
             **({"array_orientation": args.array_orientation} if args.array_orientation else {}),
         )
