@@ -384,7 +384,7 @@ def test_pairing_with_jittered_stamps_takes_the_nearest_scan_within_the_offset()
             expected.append((i, best))
     assert [(p.radar.index, p.lidar.index) for p in pairs] == expected
     assert stats["paired"] == len(expected) and stats["unpaired"] == 40 - len(expected) > 0
-    assert all(abs(p.offset_ns) <= 0.06e9 for p in pairs)
+    assert all(abs(p.lidar.stamp_ns - p.radar.stamp_ns) <= 0.06e9 for p in pairs)
 
 
 def test_runs_are_found_and_split_as_in_the_paper(tmp_path):

@@ -19,11 +19,17 @@ from radar_diffusion_ros.odometry.registration import (
     ScanOdometry,
     se2_from,
 )
-from radar_diffusion_ros.odometry.scoring import GroundTruth, read_tum, score_trajectory, write_tum
+from radar_diffusion_ros.odometry.scoring import GroundTruth, score_trajectory, write_tum
 from radar_diffusion_ros.radar.ego_velocity import EgoVelocity
 
 # The ColoRadar radar's mounting: yawed about +90 deg, offset from the base (a wrong conversion shows).
 BASE_TO_RADAR = RigidTransform.from_yaw(math.pi / 2 + 0.01, (-0.145, 0.09, -0.025))
+
+
+def read_tum(path):
+    from evo.tools.file_interface import read_tum_trajectory_file
+
+    return read_tum_trajectory_file(str(path))
 
 
 def one_sided_world(rng: np.random.Generator) -> np.ndarray:
@@ -274,9 +280,9 @@ def test_tum_files_round_trip(tmp_path):
     assert len(rows) == 5 and all(len(r) == 8 for r in rows)  # timestamp x y z qx qy qz qw
     assert float(rows[3][0]) == pytest.approx(stamps[3], abs=1e-6) and float(rows[3][1]) == pytest.approx(0.3)
     assert float(rows[3][7]) == pytest.approx(math.cos(0.015), abs=1e-9)  # qw last
-    read_stamps, read_poses = read_tum(path)
-    np.testing.assert_allclose(read_stamps, stamps)
-    for a, b in zip(read_poses, poses):
+    read = read_tum(path)  # evo's own reader (the tool users score with)
+    np.testing.assert_allclose(read.timestamps, stamps)
+    for a, b in zip(read.poses_se3, poses):
         np.testing.assert_allclose(a, b, atol=1e-9)
 
 
@@ -308,7 +314,7 @@ def test_report_writes_the_tables_figure_and_tum_files_per_sequence_and_scene_ki
     one = write_report([result("sim_lab_run11", "lab", 0.9)], tmp_path / "one", "# header", {"source": "test"})
     for name in ("odometry.md", "odometry.json", "trajectories.png", "dense.tum", "cfar.tum", "lidar.tum"):
         assert (tmp_path / "one" / name).is_file(), name
-    assert read_tum(tmp_path / "one" / "groundtruth.tum")[0].size == 30
+    assert read_tum(tmp_path / "one" / "groundtruth.tum").num_poses == 30
     assert one["figure"].stat().st_size > 1000
     several = [
         result("sim_lab_run11", "lab", 0.9),
@@ -369,7 +375,7 @@ def test_odometry_command_on_a_short_simulated_sequence_writes_every_output(tmp_
     assert sequence["doppler_ego_velocity_share"] > 0.5  # a static simulated scene: the fit holds
     assert set(sequence["map_restarts"]) == set(sequence["doppler_overruled_frames"]) == set(sequence["scores"])
     assert "Doppler ego-velocity fused" in (out / "odometry.md").read_text()
-    assert len(read_tum(out / "dense.tum")[0]) == 6
+    assert read_tum(out / "dense.tum").num_poses == 6
     assert main(["odometry", "--out", str(out)]) == 2  # neither RECORDING nor --simulate
     assert "give either RECORDING or --simulate" in capsys.readouterr().err
     assert main([*args, "--reanchor-after-frames", "-1", "--out", str(out)]) == 2

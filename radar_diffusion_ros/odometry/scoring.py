@@ -156,10 +156,3 @@ def write_tum(path: str | Path, stamps_s, poses) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     file_interface.write_tum_trajectory_file(str(path), evo_trajectory(stamps_s, poses))
     return path
-
-
-def read_tum(path: str | Path) -> tuple[np.ndarray, list[np.ndarray]]:
-    from evo.tools import file_interface
-
-    trajectory = file_interface.read_tum_trajectory_file(str(path))
-    return np.asarray(trajectory.timestamps), list(trajectory.poses_se3)

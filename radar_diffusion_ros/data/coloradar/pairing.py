@@ -14,10 +14,6 @@ class PairedFrame:
     radar: RadarMessage
     lidar: LidarMessage
 
-    @property
-    def offset_ns(self) -> int:
-        return self.lidar.stamp_ns - self.radar.stamp_ns
-
 
 def pair_frames(messages, max_offset_s: float = 0.05, poses: list | None = None, stats: dict | None = None):
     """Pair every radar frame with the LiDAR scan nearest in time (at most ``max_offset_s`` away).
