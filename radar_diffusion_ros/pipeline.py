@@ -232,7 +232,10 @@ class RadarPipeline:
     def points_from_prediction(
         self, prediction, settings: PipelineSettings | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(points, probability image)`` of a prediction with ``settings`` (default: the pipeline's)."""
+        """``(points, probability image)`` of a prediction with ``settings`` (default: the pipeline's).
+
+        For a prediction made outside the pipeline; it enters the BEV history like a processed frame's.
+        """
         points, probability, _ = self._points(prediction, settings or self.settings)
         return points, probability
 
