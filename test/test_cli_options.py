@@ -158,19 +158,23 @@ def test_field_options_flags_required_optional_and_a_limited_copy_back():
 
 
 @pytest.mark.parametrize(
-    "argv, expected",
+    "argv, module, name, values",
     [
-        (["train", "--dataset", "d", "--out", "o"], lambda: _config("TrainConfig", mode="edm", dataset="d", out="o")),
-        (["train-default", "--dataset", "d", "--out", "o"], lambda: _config("Recipe", dataset="d", out="o")),
-        (["gpu-recipe", "--out", "o"], lambda: _config("GPURecipeSettings", out="o")),
         (
-            ["evaluate", "--dataset", "d"],
-            lambda: _config("EvaluationSettings", dataset=Path("d")),
+            ["train", "--dataset", "d", "--out", "o"],
+            "model.train_config",
+            "TrainConfig",
+            {"mode": "edm", "dataset": "d", "out": "o"},
         ),
+        (["train-default", "--dataset", "d", "--out", "o"], "model.recipe", "Recipe", {"dataset": "d", "out": "o"}),
+        (["gpu-recipe", "--out", "o"], "gpu_recipe", "GPURecipeSettings", {"out": "o"}),
+        (["evaluate", "--dataset", "d"], "eval.evaluation_run", "EvaluationSettings", {"dataset": Path("d")}),
     ],
 )
-def test_a_command_without_options_runs_its_workflow_on_the_settings_defaults(monkeypatch, argv, expected):
+def test_a_command_without_options_runs_its_workflow_on_the_settings_defaults(monkeypatch, argv, module, name, values):
     """The defaults a user gets from the command line are the settings dataclasses' own (they cannot drift)."""
+    import importlib
+
     import radar_diffusion_ros.gpu_recipe as gpu_recipe
     from radar_diffusion_ros.eval import evaluation_run
     from radar_diffusion_ros.model import recipe, training
@@ -181,21 +185,12 @@ def test_a_command_without_options_runs_its_workflow_on_the_settings_defaults(mo
         seen.append(settings)
         raise KeyboardInterrupt
 
-    for module, name in ((training, "train"), (recipe, "run_recipe"), (gpu_recipe, "run_gpu_recipe")):
-        monkeypatch.setattr(module, name, record)
+    for workflow, function in ((training, "train"), (recipe, "run_recipe"), (gpu_recipe, "run_gpu_recipe")):
+        monkeypatch.setattr(workflow, function, record)
     monkeypatch.setattr(evaluation_run, "run_evaluation", record)
     assert main(argv) == 130
-    assert seen == [expected()]
-
-
-def _config(name: str, **values):
-    from radar_diffusion_ros.eval.evaluation_run import EvaluationSettings
-    from radar_diffusion_ros.gpu_recipe import GPURecipeSettings
-    from radar_diffusion_ros.model.recipe import Recipe
-    from radar_diffusion_ros.model.train_config import TrainConfig
-
-    classes = {c.__name__: c for c in (TrainConfig, Recipe, GPURecipeSettings, EvaluationSettings)}
-    return classes[name](**values)
+    settings = getattr(importlib.import_module(f"radar_diffusion_ros.{module}"), name)
+    assert seen == [settings(**values)]
 
 
 def test_simulate_fills_the_plan_and_the_frame_options_from_their_own_options(tmp_path, monkeypatch):
